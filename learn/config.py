@@ -26,7 +26,14 @@ class SelfPlayConfig:
     noise: str = "none"
     """Execution noise of the shots played ("none", "fastfiz", "fastfiz*0.5")."""
     workers: int = 0
-    """Self-play processes (spawned, never forked); 0 plays in the training process."""
+    """Self-play workers: spawned processes (local backend; 0 plays in the training process)
+    or Ray actors (ray backend; 0 = as many as the cluster's CPUs hold)."""
+    worker_cpus: int = 1
+    """CPU threads of each worker (Taichi's ``cpu_max_num_threads`` and torch's threads; on
+    Ray also the actor's ``num_cpus``)."""
+    worker_gpus: float = 0.0
+    """GPUs reserved by each Ray actor (fractions allowed); an actor holding one simulates on
+    CUDA. The local backend ignores it."""
     max_macros: int = 8
     """Macros kept in Omega(s) (easiest first), at the root and for next states."""
     games_per_iteration: int = 8
@@ -68,6 +75,15 @@ class TrainLoopConfig:
     """torch device: auto (cuda if available), cpu or cuda."""
     threads: int = 0
     """torch CPU threads (0: torch's default)."""
+    backend: str = "local"
+    """Where self-play runs: "local" (spawned processes, the default) or "ray" (actors on a
+    Ray cluster; ``pip install ninepool[ray]``). Same seed and worker count, same run."""
+    address: str = ""
+    """Ray only: the cluster to join ("auto", "ray://host:10001"); empty starts a local
+    Ray instance on this machine."""
+    max_learner_restarts: int = 3
+    """Ray only: times a dead learner actor is recreated from its checkpoint before the run
+    gives up."""
 
 
 @dataclass
@@ -100,6 +116,9 @@ SECTIONS = {
 }
 
 
+CHOICES = {"train": {"backend": ("local", "ray"), "device": ("auto", "cpu", "cuda")}}
+
+
 def from_dict(d: dict, source: str = "config") -> TrainConfig:
     """Build a TrainConfig, rejecting unknown sections and keys by name."""
     if not isinstance(d, dict):
@@ -127,6 +146,10 @@ def from_dict(d: dict, source: str = "config") -> TrainConfig:
                     raise ConfigError(f"{source}: {sec}.{k} must be a number, got {v!r}")
             if isinstance(default, bool) and not isinstance(v, bool):
                 raise ConfigError(f"{source}: {sec}.{k} must be true or false, got {v!r}")
+        choices = CHOICES.get(sec, {})
+        for k, v in vals.items():
+            if k in choices and v not in choices[k]:
+                raise ConfigError(f"{source}: {sec}.{k} must be one of {choices[k]}, got {v!r}")
         try:
             kw[sec] = cls(**vals)
         except (TypeError, ValueError) as e:

@@ -89,14 +89,18 @@ def play_game(
 _W = {}
 
 
-def _worker_init(net_cfg, search_cfg, max_macros, threads):
+def _worker_init(net_cfg, search_cfg, max_macros, threads, arch="cpu"):
+    """Set up a worker process: Taichi on ``arch`` with ``threads`` CPU threads, and an agent
+    (its net on CUDA too when the worker simulates there)."""
     torch.set_num_threads(max(1, threads))
     from ninepool_ti import runtime
 
-    runtime.init(threads=threads)
+    got = runtime.init(arch=arch, threads=threads)
     from .nets import build_net
 
-    _W["agent"] = RLAgent(net=build_net(net_cfg), search=search_cfg, max_macros=max_macros)
+    device = "cuda" if got == "cuda" and torch.cuda.is_available() else "cpu"
+    net = build_net(net_cfg).to(device)
+    _W["agent"] = RLAgent(net=net, search=search_cfg, max_macros=max_macros, device=device)
     _W["version"] = -1
 
 
@@ -124,7 +128,7 @@ class SelfPlay:
             self.pool = ctx.Pool(
                 sp.workers,
                 initializer=_worker_init,
-                initargs=(cfg.net, cfg.search, sp.max_macros, 1),
+                initargs=(cfg.net, cfg.search, sp.max_macros, sp.worker_cpus),
             )
 
     def play(self, game_ids, seed) -> list:

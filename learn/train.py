@@ -177,6 +177,36 @@ class Run:
                     self.tb.add_scalar(k, v, self.iteration)
 
 
+def progress_bar(cfg: C.TrainConfig, initial: int):
+    from tqdm import tqdm
+
+    return tqdm(
+        total=cfg.train.iterations,
+        initial=initial,
+        desc=f"train {cfg.name}",
+        unit="it",
+        dynamic_ncols=True,
+    )
+
+
+def postfix(row: dict, games: int, run_outs: int) -> dict:
+    """The progress bar's live figures."""
+    return dict(
+        games=row["games"],
+        tuples=row["tuples"],
+        loss=f"{row.get('losses/loss_total', float('nan')):.3f}",
+        run_out=f"{run_outs / max(games, 1):.2f}",
+        gph=f"{row['charts/games_per_hour']:.0f}",
+    )
+
+
+def after_iteration(run: Run):
+    """The periodic held-out evaluation (``train.eval_every``)."""
+    tc = run.cfg.train
+    if tc.eval_every and run.iteration % tc.eval_every == 0:
+        _eval(run, tc.eval_games, "periodic")
+
+
 def train(
     cfg: C.TrainConfig,
     run_dir: str,
@@ -185,21 +215,18 @@ def train(
     final_eval: bool = True,
     on_iteration=None,
 ) -> dict:
-    """Run training; returns the final summary (also written to ``summary.json``)."""
+    """Run training; returns the final summary (also written to ``summary.json``).
+
+    ``on_iteration(ctx, row)`` is called after each iteration, with ``ctx`` the ``Run``
+    (local backend) or the ``ray_backend.RayTrainer`` (ray backend)."""
+    if cfg.train.backend == "ray":
+        from .ray_backend import train_ray
+
+        return train_ray(cfg, run_dir, resume, progress, final_eval, on_iteration)
     run = Run(cfg, run_dir, resume)
     tc = cfg.train
     sp = SelfPlay(cfg, run.net)
-    bar = None
-    if progress:
-        from tqdm import tqdm
-
-        bar = tqdm(
-            total=tc.iterations,
-            initial=run.iteration,
-            desc=f"train {cfg.name}",
-            unit="it",
-            dynamic_ncols=True,
-        )
+    bar = progress_bar(cfg, run.iteration) if progress else None
     t_start = time.perf_counter()
     try:
         while run.iteration < tc.iterations:
@@ -211,36 +238,36 @@ def train(
                 on_iteration(run, row)
             if bar is not None:
                 bar.update(1)
-                bar.set_postfix(
-                    games=row["games"],
-                    tuples=row["tuples"],
-                    loss=f"{row.get('losses/loss_total', float('nan')):.3f}",
-                    run_out=f"{run.run_outs / max(run.games, 1):.2f}",
-                    gph=f"{row['charts/games_per_hour']:.0f}",
-                )
-            if tc.eval_every and run.iteration % tc.eval_every == 0:
-                _eval(run, tc.eval_games, "periodic")
+                bar.set_postfix(**postfix(row, run.games, run.run_outs))
+            after_iteration(run)
     finally:
         if bar is not None:
             bar.close()
         sp.close()
+    return finish(run, final_eval, {"backend": "local"})
+
+
+def finish(run: Run, final_eval: bool, extra: dict | None = None) -> dict:
+    """The last checkpoint, the plots, the final evaluation and ``summary.json``."""
+    tc = run.cfg.train
     if run.iteration and (run.iteration % max(tc.checkpoint_every, 1)):
         run.save()
     summary = {
-        "run_dir": run_dir,
+        "run_dir": run.dir,
         "iterations": run.iteration,
         "games": run.games,
         "tuples": run.replay.total_added,
         "updates": run.learner.steps,
         "selfplay_run_out_rate": run.run_outs / max(run.games, 1),
         "wall_s": run.wall,
+        **(extra or {}),
     }
     from .plots import plot_run
 
-    summary["plots"] = plot_run(run_dir)
+    summary["plots"] = plot_run(run.dir)
     if final_eval:
         summary["eval"] = _eval(run, tc.eval_games, "final")
-    with open(os.path.join(run_dir, "summary.json"), "w") as f:
+    with open(os.path.join(run.dir, "summary.json"), "w") as f:
         json.dump(summary, f, indent=1)
     if run.tb is not None:
         run.tb.close()

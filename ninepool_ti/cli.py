@@ -249,6 +249,7 @@ def cmd_train(args) -> int:
         cfg.train.time_budget_s = args.time_budget
     if args.iterations is not None:
         cfg.train.iterations = args.iterations
+    _apply_backend(cfg, args)
     run_dir = args.run_dir or os.path.join(
         "runs", f"{cfg.name}__{cfg.train.seed}__{time.strftime('%Y%m%d-%H%M%S')}"
     )
@@ -259,6 +260,7 @@ def cmd_train(args) -> int:
             raise ConfigError("--resume needs --run-dir runs/NAME")
         if not args.config_given:
             cfg = C.load(os.path.join(run_dir, "config.yaml"), args.set or ())
+            _apply_backend(cfg, args)
     elif os.path.exists(os.path.join(run_dir, "ckpt.pt")) and not args.fresh:
         from .errors import ConfigError
 
@@ -283,6 +285,25 @@ def cmd_train(args) -> int:
         )
     print(f"{msg}; run in {run_dir}")
     return 0
+
+
+def _apply_backend(cfg, args):
+    """--backend / --address / --workers over the config's train.backend, train.address and
+    selfplay.workers."""
+    if args.backend:
+        cfg.train.backend = args.backend
+    if args.address is not None:
+        if cfg.train.backend != "ray":
+            from .errors import ConfigError
+
+            raise ConfigError("--address is for --backend ray")
+        cfg.train.address = args.address
+    if args.workers is not None:
+        if args.workers < 0:
+            from .errors import ConfigError
+
+            raise ConfigError(f"--workers must be 0 or more, not {args.workers}")
+        cfg.selfplay.workers = args.workers
 
 
 def cmd_render(args) -> int:
@@ -421,6 +442,23 @@ def build_parser() -> argparse.ArgumentParser:
     t.add_argument("--iterations", type=int, help="override train.iterations")
     t.add_argument("--no-eval", action="store_true", help="skip the final evaluation")
     t.add_argument("--quiet", action="store_true", help="no progress bar")
+    t.add_argument(
+        "--backend",
+        choices=["local", "ray"],
+        help="where self-play runs: local spawned processes (default) or Ray actors "
+        "(pip install 'ninepool[ray]'); same seed and worker count, same run",
+    )
+    t.add_argument(
+        "--address",
+        help="ray only: cluster to join ('auto' = the one `ray start` made here; "
+        "'ray://HOST:10001'); default: start a local Ray instance",
+    )
+    t.add_argument(
+        "--workers",
+        type=int,
+        help="self-play workers (override selfplay.workers; local 0 = in-process, "
+        "ray 0 = one per cluster CPU)",
+    )
 
     f = add(
         "features",

@@ -131,3 +131,31 @@ def test_spawned_workers_play_the_same_games_as_the_trainer(tmp_path):
     _, b = _state(spawned)
     for k in ("balls", "micro", "reward", "next_balls", "terminal", "game_id"):
         assert np.array_equal(np.asarray(a[k]), np.asarray(b[k])), k
+
+
+@pytest.mark.parametrize(
+    "extra, message",
+    [
+        (["--address", "auto"], "--address is for --backend ray"),
+        (["--workers", "-1"], "--workers must be 0 or more"),
+        (["--set", "train.backend=spark"], "train.backend must be one of"),
+        (["--set", "train.device=gpu"], "train.device must be one of"),
+    ],
+)
+def test_train_cli_names_a_bad_backend_setting(tmp_path, capsys, extra, message):
+    from ninepool_ti.cli import main
+
+    rc = main(["train", "--config", str(SMOKE), "--run-dir", str(tmp_path / "r"), *extra])
+    assert rc == 2
+    assert message in capsys.readouterr().err
+    assert not (tmp_path / "r").exists()
+
+
+def test_the_ray_backend_without_ray_says_how_to_install_it(monkeypatch):
+    import sys
+
+    from learn import ray_backend
+
+    monkeypatch.setitem(sys.modules, "ray", None)  # import ray -> ImportError
+    with pytest.raises(ConfigError, match=r"pip install 'ninepool\[ray\]'"):
+        ray_backend.connect()
