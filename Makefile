@@ -34,6 +34,7 @@ bench: venv
 	$(BIN)/python benchmarks/bench_physics.py --json benchmarks/results/physics.json
 	$(BIN)/python benchmarks/bench_search.py --json benchmarks/results/search.json
 	$(BIN)/python benchmarks/bench_learn.py --json benchmarks/results/learn.json
+	$(BIN)/python benchmarks/bench_scale.py --json benchmarks/results/scale.json
 
 lint: venv
 	$(BIN)/ruff check .

@@ -2,6 +2,10 @@
 an untrained network of the same configuration (same search), and the pure-search mcts player.
 
     python benchmarks/eval_learning.py --run-dir runs/NAME [--games 200] [--json out.json]
+        [--set search.max_trials=8 ...]
+
+``--set`` changes the search (or noise) of both nets alike, e.g. a small trial budget, where
+the nets' Q and pi decide more of the play.
 """
 
 from __future__ import annotations
@@ -23,6 +27,13 @@ def main():
     ap.add_argument("--seed", type=int, default=2_000_003, help="held-out games (not self-play)")
     ap.add_argument("--json")
     ap.add_argument("--skip-mcts", action="store_true")
+    ap.add_argument(
+        "--set",
+        action="append",
+        default=[],
+        metavar="SECTION.KEY=VALUE",
+        help="override the run's config for both nets (search.*, selfplay.noise)",
+    )
     args = ap.parse_args()
 
     from learn.agent import RLAgent, load_player
@@ -31,6 +42,10 @@ def main():
     from ninepool_ti.evaluate import evaluate, plot_hist
 
     net, cfg = load_player(os.path.join(args.run_dir, "ckpt.pt"))
+    if args.set:
+        from learn import config as C
+
+        cfg = C.from_dict(C.apply_overrides(cfg.to_dict(), args.set, "--set"), "--set")
     noise = cfg.selfplay.noise
     torch.manual_seed(cfg.train.seed)
     fresh = build_net(cfg.net).eval()
@@ -62,6 +77,7 @@ def main():
         "noise": noise,
         "games": args.games,
         "seed": args.seed,
+        "overrides": args.set,
         "results": rows,
     }
     path = args.json or os.path.join(args.run_dir, "eval_learning.json")

@@ -166,15 +166,20 @@ def load(path: str, overrides=()) -> TrainConfig:
         raise ConfigError(f"no such config file: {path}") from None
     except yaml.YAMLError as e:
         raise ConfigError(f"{path} is not valid YAML: {e}") from None
+    return from_dict(apply_overrides(d, overrides, path), path)
+
+
+def apply_overrides(d: dict, overrides, source: str = "config") -> dict:
+    """``d`` (a config as a dict) with ["section.key=value", ...] applied (values as YAML)."""
     for item in overrides:
         key, sep, value = item.partition("=")
         sec, dot, name = key.partition(".")
         if not sep or not dot or not sec or not name:
             raise ConfigError(f"--set wants section.key=value, not {item!r}")
         if not isinstance(d.get(sec, {}), dict):
-            raise ConfigError(f"{path}: section {sec!r} must be a mapping")
+            raise ConfigError(f"{source}: section {sec!r} must be a mapping")
         d.setdefault(sec, {})[name] = yaml.safe_load(value)
-    return from_dict(d, path)
+    return d
 
 
 def dump(cfg: TrainConfig, path: str) -> None:
