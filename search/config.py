@@ -69,6 +69,13 @@ class SearchConfig:
     #: easier one once noise is replayed).
     robust_across_macros: bool = False
 
+    # --- Option: try the policy itself first ------------------------------------------
+    #: ``True``: the first trial of each root sub-node plays ``pi(s, A)`` exactly (no
+    #: exploration noise); later trials explore as the paper. Off: every trial is
+    #: ``pi + delta`` (the paper). Worth it in deterministic games where ``pi`` may already be
+    #: a needle-exact answer (a shot found by simulation) that Gaussian trials would miss.
+    mean_first: bool = False
+
     # --- Option: second-level search --------------------------------------------------
     #: ``1``: a trial's continuation is ``max_A' Q(s', A')`` (the paper). ``2``: it is the
     #: value of a small fixed-budget search at ``s'`` (see ``depth2_trials``).

@@ -203,6 +203,11 @@ def plan(
         stats.batches += 1
         macro_index = select_batch(tree.node_values(ROOT), tree.node_visits(ROOT), config.alpha, k)
         noise = root_rng.standard_normal((k, space.dim)) * space.sigma
+        if config.mean_first:
+            # The first trial of a sub-node never tried before plays pi(s, A) itself.
+            rows = np.nonzero(tree.node_visits(ROOT)[macro_index] == 0)[0]
+            first = np.unique(macro_index[rows], return_index=True)[1]
+            noise[rows[first]] = 0.0
         micros = space.clip(policy[macro_index] + noise)
         outcome = _simulate_grouped(game, state, macros, macro_index, micros, stats)
         next_values = _evaluate_next(game, evaluator, outcome, stats)

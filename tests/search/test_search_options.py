@@ -1,10 +1,11 @@
 """The options beyond the paper: robust re-ranking, the anytime rule and depth-2 search."""
 
 import math
+from dataclasses import replace
 
 import numpy as np
 import pytest
-from search_testkit import CountingEvaluator, SequenceGame
+from search_testkit import ONE_DIM, CountingEvaluator, SequenceGame
 
 from search import NOT_A_TRIAL, ROOT, MicroSpace, SearchConfig, plan
 
@@ -223,3 +224,38 @@ def test_depth_two_leaves_terminal_trials_alone():
     two = plan(CliffGame(), evaluator, "s0", SearchConfig(max_steps=30, depth=2), rng=2)
     np.testing.assert_array_equal(one.trials.value, two.trials.value)
     assert two.tree.num_nodes == 1 and two.stats.policy_calls == 1
+
+
+class NeedleGame:
+    """Two macros; "needle" scores 1 only within 1e-6 of its policy mean 0.4 (a shot found by
+    simulation, exact but fragile), otherwise -1; "wide" scores 0.2 anywhere. All terminal."""
+
+    micro_space = ONE_DIM
+
+    def macros(self, state):
+        return ("needle", "wide")
+
+    def simulate(self, state, macro, micros):
+        x = np.asarray(micros)[:, 0]
+        if macro == "needle":
+            r = np.where(np.abs(x - 0.4) < 1e-6, 1.0, -1.0)
+        else:
+            r = np.full(len(x), 0.2)
+        return [None] * len(x), r, np.ones(len(x), bool)
+
+
+@pytest.mark.parametrize("k", [1, 16])
+def test_mean_first_tries_the_policy_itself_once_per_macro(k):
+    ev = CountingEvaluator(means={"needle": [0.4], "wide": [0.0]})
+    base = SearchConfig(batch_size=k, max_steps=20, max_trials=60)
+    paper = plan(NeedleGame(), ev, "s", base, rng=3)
+    assert paper.macro == "wide"  # Gaussian trials never hit the needle
+    d = plan(NeedleGame(), ev, "s", replace(base, mean_first=True), rng=3)
+    assert d.macro == "needle" and d.value == pytest.approx(1.0)
+    assert d.micro[0] == pytest.approx(0.4, abs=1e-12)
+    # Exactly one noise-free trial per macro: the rest explore as before.
+    subs = d.tree.subs_of(ROOT)
+    for sub, mean in zip(subs, (0.4, 0.0)):
+        played = d.tree.child_micro[d.tree.children_of(sub), 0]
+        assert np.sum(played == mean) == 1
+    assert d.num_trials > 2
