@@ -42,6 +42,7 @@ FIELDS: Dict[str, tuple] = {
     "d_cue": (np.float32, ()),  # cue-ball travel to contact (m)
     "d_obj": (np.float32, ()),  # object-ball travel to the pocket (m)
     "difficulty": (np.float32, ()),  # the macro's difficulty score
+    "speed": (np.float32, ()),  # a sweep macro's stick speed (m/s), else 0
     "micro": (np.float32, (N_MICRO,)),  # a_t, the planner's chosen micro (target of l_a)
     "default_micro": (np.float32, (N_MICRO,)),  # physics default micro of A_t
     "reward": (np.float32, ()),  # r_t
@@ -63,13 +64,14 @@ MACRO_FIELDS = (
     "d_cue",
     "d_obj",
     "difficulty",
+    "speed",
 )
 
 
 def macro_to_record(m: Macro) -> dict:
     """The compact record of a macro: {"path": float32 [MAX_POINTS, 2] (zero-padded),
     "n_points", "kind" (code into KINDS), "pocket", "target", "via", "phi", "cut", "d_cue",
-    "d_obj", "difficulty"}."""
+    "d_obj", "difficulty", "speed"}."""
     p = np.asarray(m.path, dtype=np.float64).reshape(-1, 2)
     k = len(p)
     if not 1 <= k <= MAX_POINTS:
@@ -90,6 +92,7 @@ def macro_to_record(m: Macro) -> dict:
         "d_cue": float(m.d_cue),
         "d_obj": float(m.d_obj),
         "difficulty": float(m.difficulty),
+        "speed": float(m.speed),
     }
 
 
@@ -107,6 +110,7 @@ def record_to_macro(rec: Mapping) -> Macro:
         path=np.asarray(rec["path"], dtype=np.float64)[:k].copy(),
         target=int(rec["target"]),
         via=int(rec["via"]),
+        speed=float(rec["speed"]),
     )
 
 
@@ -277,6 +281,8 @@ class ReplayBuffer:
         rows = all_ids[keep] % self.capacity
         self.data = _empty(self.capacity)
         for k in FIELDS:
+            if k == "speed" and k not in d:
+                continue  # a replay saved before sweep macros: all zeros
             self.data[k][rows] = np.asarray(d[k])[keep]
         self.total_added = total
         self.size = len(rows)

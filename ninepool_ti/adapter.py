@@ -65,6 +65,7 @@ class NineBall:
         max_macros: int = 8,
         noisy_trials: bool = False,
         seed: int = 0,
+        sweep: bool = False,
     ):
         self.table = table or make_table("9ft")
         self.noise = None if noise in (None, "none") else get_noise(noise)
@@ -73,12 +74,23 @@ class NineBall:
         # Imagine the search's own trials under the execution noise too (off: the paper).
         self.noisy_trials = noisy_trials and self.noise is not None
         self.seed = int(seed)
+        # At the root only: when Omega(s) holds nothing but safeties, add the pots a sweep of
+        # simulated cue directions finds (ninepool_ti.escape).
+        self.sweep = sweep
         self.micro_space = MicroSpace(MICRO_LOW, MICRO_HIGH, MICRO_SIGMA)
         self.shots_simulated = 0
         self._calls = 0
 
     def root(self, balls, on_table) -> NineState:
-        return NineState(np.asarray(balls, float), np.asarray(on_table, bool))
+        state = NineState(np.asarray(balls, float), np.asarray(on_table, bool))
+        if self.sweep:
+            omega = self.macros(state)
+            if all(m.kind == "safe" for m in omega):
+                from .escape import sweep_macros
+
+                found = sweep_macros(state.balls, state.on_table, self.table, params=self.params)
+                state.omega = (found + list(omega))[: max(self.max_macros, len(found) + 1)]
+        return state
 
     def macros(self, state: NineState):
         if state.omega is None:

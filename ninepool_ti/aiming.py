@@ -23,7 +23,7 @@ import numpy as np
 from .params import DEFAULT
 from .table import Table, make_table
 
-KINDS = ("direct", "bank", "kick", "combo", "safe")
+KINDS = ("direct", "bank", "kick", "combo", "safe", "sweep")  # sweep: ninepool_ti.escape
 MAX_CUT_DEG = 80.0
 BANK_PENALTY = 3.0
 KICK_PENALTY = 4.0
@@ -49,6 +49,7 @@ class Macro:
     path: np.ndarray  # [K, 2] polyline: cue ball -> contact -> (rail) -> pocket
     target: int  # ball on (the first ball to hit)
     via: int = -1  # for combos: the ball that drops
+    speed: float = 0.0  # stick speed (m/s) of a shot found by simulation (sweep), else 0
 
     @property
     def name(self) -> str:
@@ -410,6 +411,8 @@ def natural_speed(macro: Macro, arrive: float = 0.5, params=DEFAULT) -> float:
     m/s. Rolling costs 2 u_r g per metre of v^2; a ball struck or hit without spin keeps 5/7
     of its speed once it rolls; the impact passes (1 + e)/2 cos(cut) of the cue ball's speed;
     TP A-30 turns ball speed into stick speed (centre hit)."""
+    if macro.speed > 0:  # a sweep macro carries the speed it was found at
+        return float(macro.speed)
     b = params.ball
     loss = 2 * b.u_r * b.g
     if macro.kind == "safe":

@@ -46,14 +46,21 @@ def score_outcomes(res, on_before, table):
 
 @register("greedy")
 class GreedyAgent(Agent):
-    def __init__(self, n_macros: int = 4, noise=None, robust: int = 8, top: int = 6):
+    def __init__(
+        self, n_macros: int = 4, noise=None, robust: int = 8, top: int = 6, sweep: bool = False
+    ):
         self.n_macros = n_macros
+        self.sweep = sweep  # off: the baseline as published; on: mcts's snooker escapes too
         self.noise = None if noise in (None, "none") else get_noise(noise)
         self.robust = robust
         self.top = top
 
     def candidates(self, state, table):
         om = macros(state.balls, state.on_table, table)[: self.n_macros]
+        if self.sweep and all(m.kind == "safe" for m in om):
+            from ..escape import sweep_macros
+
+            om = (sweep_macros(state.balls, state.on_table, table) + om)[: self.n_macros]
         acts, owner = [], []
         for j, m in enumerate(om):
             v = natural_speed(m)

@@ -53,6 +53,7 @@ class MCTSAgent(Agent):
         sigma_deg: float | None = None,
         max_macros: int = 8,
         seed: int = 0,
+        sweep: bool = True,
     ):
         noisy = noise not in (None, "none")
         self.game_noise = noise if noisy else None
@@ -64,10 +65,13 @@ class MCTSAgent(Agent):
             robust=robust or (32 if noisy else 0),
             robust_candidates=robust_candidates,
             robust_across_macros=noisy,
+            # A sweep macro's policy is an exact shot found by simulation: try it as is.
+            mean_first=sweep,
         )
         sigma = sigma_deg if sigma_deg is not None else (0.3 if noisy else 0.1)
         self.evaluator = HeuristicEvaluator(sigma)
         self.max_macros = max_macros
+        self.sweep = sweep
 
     def decide(self, state, table, rng):
         seed = int(rng.integers(2**31))
@@ -77,6 +81,7 @@ class MCTSAgent(Agent):
             max_macros=self.max_macros,
             noisy_trials=self.noisy_trials,
             seed=seed,
+            sweep=self.sweep,
         )
         root = game.root(state.balls, state.on_table)
         d = plan(game, self.evaluator, root, self.config, rng=seed)

@@ -58,6 +58,8 @@ def make_transitions(n, start=0, seed=0):
 def test_macro_record_round_trip_all_kinds():
     balls, on, om = some_macros(8)
     ms = [m for ms in om for m in ms]
+    # Omega(s) never makes sweep macros (ninepool_ti.escape does, by simulation): add one.
+    ms.append(Macro("sweep", -1, 123.25, 0.0, 0.0, 0.0, 917.0, balls[0][0, None], 1, speed=3.5))
     assert {m.kind for m in ms} >= set(KINDS)
     for m in ms:
         rec = macro_to_record(m)
@@ -72,7 +74,7 @@ def test_macro_record_round_trip_all_kinds():
             m.via,
         )
         assert back.phi == m.phi  # float64 kept
-        for k in ("cut", "d_cue", "d_obj", "difficulty"):
+        for k in ("cut", "d_cue", "d_obj", "difficulty", "speed"):
             assert getattr(back, k) == pytest.approx(getattr(m, k), rel=1e-6, abs=1e-6)
         assert back.path.shape == m.path.shape
         np.testing.assert_allclose(back.path, m.path, atol=1e-6)
@@ -149,6 +151,10 @@ def test_state_dict_round_trip_through_npz(tmp_path):
     assert len(rb2) == len(rb) == 7 and rb2.total_added == 10
     for k in FIELDS:
         np.testing.assert_array_equal(rb2.data[k], rb.data[k])
+    # a replay saved before the "speed" field loads, with speed 0
+    old = ReplayBuffer(7)
+    old.load_state_dict({k: v for k, v in d.items() if k != "speed"})
+    assert len(old) == 7 and not old.data["speed"].any()
     # both go on identically
     new = make_transitions(3, start=10)
     assert list(rb.add(new)) == list(rb2.add(new)) == [10, 11, 12]

@@ -1,0 +1,123 @@
+"""Shots found by simulation where geometry finds none: the "sweep" macros.
+
+Omega(s) (``aiming``) knows direct shots, one-rail banks and kicks and two-ball combinations.
+When the cue ball is hidden from every way to pot (after a break, typically), it holds only
+safety hits, and a run-out is lost whatever the micro. Yet a pot often exists: two- and
+three-rail kicks, kiss shots. The batched simulator can look for them by brute force: one
+kernel launch tries every cue direction on a fine grid at a few speeds, and the legal pots
+become macros of kind "sweep" (aim ``phi``, stick speed ``speed``), ranked by how wide their
+window of potting directions is. Measured on the 18 snookered post-break positions of 200
+held-out games (seed 7), a 0.25 degree x 4-speed sweep found a legal pot in 16 of the 16
+where the cue ball was not in hand (docs/game.md).
+
+Under exact physics such a shot pots for certain; under execution noise most are fragile,
+which the search's robust replays (and the difficulty below) account for.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from . import rules
+from .aiming import Macro, lowest_ball
+from .params import DEFAULT
+from .shots import simulate_shots
+from .table import Table
+
+SWEEP_PENALTY = 2.0  # difficulty = penalty / half-width of the potting window (rad)
+SPEEDS = (1.5, 2.5, 3.5, 5.0)  # stick speeds tried (m/s)
+
+
+def sweep_macros(
+    balls,
+    on_table,
+    table: Table,
+    step_deg: float = 0.25,
+    speeds=SPEEDS,
+    max_macros: int = 4,
+    min_separation_deg: float = 1.0,
+    params=DEFAULT,
+) -> list:
+    """Up to ``max_macros`` "sweep" macros for one state (balls [10, 2], on_table [10]): the
+    legal pots among ``360 / step_deg x len(speeds)`` simulated centre-ball shots, the widest
+    windows first, at least ``min_separation_deg`` apart. Empty when nothing pots."""
+    balls = np.asarray(balls, dtype=np.float64)
+    on = np.asarray(on_table, dtype=bool)
+    target = int(lowest_ball(on[None])[0])
+    if target < 1 or not on[0]:
+        return []
+    phis = np.arange(0.0, 360.0, step_deg)
+    nphi, nv = len(phis), len(speeds)
+    acts = np.zeros((nv * nphi, 5))
+    acts[:, 0] = np.repeat(np.asarray(speeds, dtype=np.float64), nphi)
+    acts[:, 1] = np.tile(phis, nv)
+    k = len(acts)
+    res = simulate_shots(
+        np.repeat(balls[None], k, 0),
+        np.repeat(on[None], k, 0),
+        acts,
+        table=table,
+        params=params,
+        validate_input=False,
+    )
+    verdicts = rules.judge_batch(res, np.repeat(on[None], k, 0))
+    pots = np.array([rules.reward(v) >= 0 for v in verdicts])  # a legal pot (or the 9)
+    grid = pots.reshape(nv, nphi)
+    if not grid.any():
+        return []
+    # Width of the run of potting directions each pot sits in (circular), in grid steps.
+    width = np.zeros_like(grid, dtype=np.int64)
+    for i in range(nv):
+        row = grid[i]
+        if row.all():
+            width[i] = nphi
+            continue
+        start = int(np.argmin(row))  # a miss: runs never wrap past it
+        order = (np.arange(nphi) + start) % nphi
+        run = []
+        for j in order:
+            if row[j]:
+                run.append(j)
+            elif run:
+                width[i, run] = len(run)
+                run = []
+        if run:
+            width[i, run] = len(run)
+    # The middle of each run is its most forgiving direction.
+    cand = []
+    for i, j in zip(*np.nonzero(grid)):
+        w = int(width[i, j])
+        cand.append((w, i, j))
+    cand.sort(key=lambda c: -c[0])
+    out, taken = [], []
+    C = balls[0]
+    for w, i, j in cand:
+        phi = float(phis[j])
+        if any(abs((phi - p + 180.0) % 360.0 - 180.0) < min_separation_deg for p in taken):
+            continue
+        taken.append(phi)
+        tol = np.radians(w * step_deg / 2.0)
+        d = np.array([np.cos(np.radians(phi)), np.sin(np.radians(phi))])
+        stub = C
+        for length in (0.5, 0.25, 0.1):
+            p = C + length * d
+            if table.on_cloth(p[None], params.ball.R)[0]:
+                stub = p
+                break
+        out.append(
+            Macro(
+                "sweep",
+                -1,
+                phi,
+                0.0,
+                0.0,
+                0.0,
+                SWEEP_PENALTY / tol,
+                np.array([C, stub]),
+                target,
+                speed=float(speeds[i]),
+            )
+        )
+        if len(out) >= max_macros:
+            break
+    return out
