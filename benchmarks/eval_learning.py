@@ -50,12 +50,8 @@ def main():
     torch.manual_seed(cfg.train.seed)
     fresh = build_net(cfg.net).eval()
     players = {
-        "rl (trained)": RLAgent(
-            net=net, search=cfg.search, noise=noise, max_macros=cfg.selfplay.max_macros
-        ),
-        "rl (untrained)": RLAgent(
-            net=fresh, search=cfg.search, noise=noise, max_macros=cfg.selfplay.max_macros
-        ),
+        "rl (trained)": RLAgent.from_config(net, cfg, noise=noise),
+        "rl (untrained)": RLAgent.from_config(fresh, cfg, noise=noise),
     }
     if not args.skip_mcts:
         players["mcts"] = get_agent("mcts", **({"noise": noise} if noise != "none" else {}))

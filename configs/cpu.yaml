@@ -1,6 +1,8 @@
 # A laptop: the paper's algorithm with a smaller network, fewer trials and a smaller replay.
 # Beyond the paper (documented in docs/learning.md): pi is a bounded correction of the physics
-# default micro (policy_residual), and a target network is refreshed every 200 steps.
+# default micro (policy_residual), a target network is refreshed every 200 steps, and where
+# Omega(s) holds only safeties a simulated sweep adds the pots it finds (selfplay.sweep), the
+# policy's own micro being tried first (search.mean_first), as the mcts player does.
 name: cpu
 net:
   channels: [16, 16, 32, 32, 64, 64]
@@ -17,10 +19,12 @@ search:
   batch_size: 32
   max_steps: 40
   max_trials: 160
+  mean_first: true
 selfplay:
   noise: none
   games_per_iteration: 8
   max_macros: 6
+  sweep: true
 train:
   iterations: 10000
   time_budget_s: 180

@@ -22,10 +22,12 @@ search:
   max_steps: 200                            # MAXSTEPS of Algorithm 1
   t_multiplier: 2.0
   batch_size: 1                             # trials one at a time, as the paper
+  mean_first: false                         # every trial is pi + delta (Algorithm 1)
 selfplay:
   noise: none
   games_per_iteration: 64
   max_macros: 8
+  sweep: false                              # Omega(s) from geometry only
 train:
   iterations: 100000
   replay_capacity: 200000                   # the latest 200,000 tuples

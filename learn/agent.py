@@ -47,6 +47,7 @@ class RLAgent(Agent):
         noise=None,
         max_macros: int = 8,
         device: str = "cpu",
+        sweep: bool = False,
     ):
         if net is None:
             if checkpoint is None:
@@ -54,13 +55,28 @@ class RLAgent(Agent):
             net, cfg = load_player(checkpoint, device)
             search = search or cfg.search
             max_macros = cfg.selfplay.max_macros
+            sweep = cfg.selfplay.sweep
         self.net = net
         self.search = search or SearchConfig(batch_size=16)
         self.noise = None if noise in (None, "none") else noise
         self.max_macros = max_macros
+        self.sweep = sweep
         self.device = device
         self.explore_eps = 0.0  # self-play: chance of a random macro of Omega(s) instead of A*
         self._ev = None
+
+    @classmethod
+    def from_config(cls, net, cfg, noise=None, device: str = "cpu") -> "RLAgent":
+        """The player a training config describes (its search, Omega(s) size and sweeps)."""
+        sp = cfg.selfplay
+        return cls(
+            net=net,
+            search=cfg.search,
+            noise=noise,
+            max_macros=sp.max_macros,
+            device=device,
+            sweep=sp.sweep,
+        )
 
     def evaluator(self, table):
         if self._ev is None or self._ev.table is not table:
@@ -69,7 +85,9 @@ class RLAgent(Agent):
 
     def plan(self, state, table, rng):
         seed = int(rng.integers(2**31))
-        game = NineBall(table, noise=self.noise, max_macros=self.max_macros, seed=seed)
+        game = NineBall(
+            table, noise=self.noise, max_macros=self.max_macros, seed=seed, sweep=self.sweep
+        )
         root = game.root(state.balls, state.on_table)
         with torch.no_grad():
             d = plan(game, self.evaluator(table), root, self.search, rng=seed)

@@ -82,11 +82,11 @@ def _classes():
 
     @ray.remote(max_restarts=-1, max_task_retries=0)
     class SelfPlayWorker:
-        def __init__(self, net_cfg, search_cfg, max_macros, threads):
+        def __init__(self, cfg, threads):
             from . import selfplay
 
             arch = "cuda" if ray.get_gpu_ids() else "cpu"
-            selfplay._worker_init(net_cfg, search_cfg, max_macros, threads, arch)
+            selfplay._worker_init(cfg, threads, arch)
 
         def pid(self):
             return os.getpid()
@@ -173,10 +173,7 @@ class RaySelfPlay:
                 f"selfplay.worker_gpus={sp.worker_gpus} for {n} workers needs {need_gpu:g} "
                 f"GPUs; the Ray cluster has {have_gpu:g}"
             )
-        self.workers = [
-            Worker.options(**opts).remote(cfg.net, cfg.search, sp.max_macros, sp.worker_cpus)
-            for _ in range(n)
-        ]
+        self.workers = [Worker.options(**opts).remote(cfg, sp.worker_cpus) for _ in range(n)]
         self.busy = {}  # worker index -> game id in flight
 
     def pids(self) -> list:

@@ -89,7 +89,7 @@ def play_game(
 _W = {}
 
 
-def _worker_init(net_cfg, search_cfg, max_macros, threads, arch="cpu"):
+def _worker_init(cfg, threads, arch="cpu"):
     """Set up a worker process: Taichi on ``arch`` with ``threads`` CPU threads, and an agent
     (its net on CUDA too when the worker simulates there)."""
     torch.set_num_threads(max(1, threads))
@@ -99,8 +99,8 @@ def _worker_init(net_cfg, search_cfg, max_macros, threads, arch="cpu"):
     from .nets import build_net
 
     device = "cuda" if got == "cuda" and torch.cuda.is_available() else "cpu"
-    net = build_net(net_cfg).to(device)
-    _W["agent"] = RLAgent(net=net, search=search_cfg, max_macros=max_macros, device=device)
+    net = build_net(cfg.net).to(device)
+    _W["agent"] = RLAgent.from_config(net, cfg, device=device)
     _W["version"] = -1
 
 
@@ -122,13 +122,13 @@ class SelfPlay:
         self.version = 0
         self.pool = None
         sp = cfg.selfplay
-        self.local = RLAgent(net=net, search=cfg.search, max_macros=sp.max_macros)
+        self.local = RLAgent.from_config(net, cfg)
         if sp.workers > 0:
             ctx = mp.get_context("spawn")
             self.pool = ctx.Pool(
                 sp.workers,
                 initializer=_worker_init,
-                initargs=(cfg.net, cfg.search, sp.max_macros, sp.worker_cpus),
+                initargs=(cfg, sp.worker_cpus),
             )
 
     def play(self, game_ids, seed) -> list:

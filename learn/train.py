@@ -284,13 +284,7 @@ def _eval(run: Run, games: int, tag: str) -> dict:
 
     cfg = run.cfg
     noise = cfg.selfplay.noise
-    agent = RLAgent(
-        net=run.net,
-        search=cfg.search,
-        noise=noise,
-        max_macros=cfg.selfplay.max_macros,
-        device=run.device,
-    )
+    agent = RLAgent.from_config(run.net, cfg, noise=noise, device=run.device)
     seed = cfg.train.eval_seed
     res = evaluate(agent, games=games, seed=seed, noise=noise, progress=False, agent_name="rl")
     res["iteration"] = run.iteration

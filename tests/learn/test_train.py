@@ -1,6 +1,7 @@
 """The training loop on configs/smoke.yaml: losses fall, checkpoints reload and play, and a run
 killed at any moment resumes with no lost game and no duplicated tuple."""
 
+import dataclasses
 import json
 from pathlib import Path
 
@@ -159,3 +160,22 @@ def test_the_ray_backend_without_ray_says_how_to_install_it(monkeypatch):
     monkeypatch.setitem(sys.modules, "ray", None)  # import ray -> ImportError
     with pytest.raises(ConfigError, match=r"pip install 'ninepool\[ray\]'"):
         ray_backend.connect()
+
+
+def test_the_rl_agent_adds_sweep_macros_when_its_config_says_so():
+    from learn.agent import RLAgent
+    from learn.nets import build_net
+    from ninepool_ti import make_table
+    from ninepool_ti.evaluate import random_break
+
+    table = make_table("9ft")
+    state, _ = random_break(np.random.default_rng([7, 1]), table, False)  # a snooker
+    cfg = _cfg()
+    cfg.search = dataclasses.replace(cfg.search, max_trials=4)
+    net = build_net(cfg.net).eval()
+    for sweep in (False, True):
+        cfg.selfplay.sweep = sweep
+        agent = RLAgent.from_config(net, cfg)
+        d, game = agent.plan(state, table, np.random.default_rng(0))
+        kinds = {m.kind for m in game.macros(d.state)}
+        assert ("sweep" in kinds) == sweep and "safe" in kinds
