@@ -127,3 +127,15 @@ def test_a_killed_learner_resumes_from_its_checkpoint(tmp_path):
     rows = [json.loads(x) for x in (cut / "metrics.jsonl").read_text().splitlines()]
     assert [r["iteration"] for r in rows] == [1, 2, 3, 4]
     assert rows[-1]["faults/learner_restarts"] == 1
+
+
+def test_the_cli_trains_on_ray(tmp_path, capsys):
+    from ninepool_ti.cli import main
+
+    run = tmp_path / "cli"
+    argv = ["train", "--config", str(SMOKE), "--run-dir", str(run), "--backend", "ray"]
+    rc = main([*argv, "--workers", "1", "--iterations", "1", "--no-eval", "--quiet"])
+    assert rc == 0, capsys.readouterr().err
+    summary = json.loads((run / "summary.json").read_text())
+    assert summary["backend"] == "ray" and summary["games"] == 3
+    assert "3 games" in capsys.readouterr().out
