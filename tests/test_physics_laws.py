@@ -196,3 +196,59 @@ def test_regression_chase_overlap():
             if on[i] and on[j]:
                 assert np.hypot(*(xy[i] - xy[j])) >= 2 * R - 1e-9, (BALL_IDS[i], BALL_IDS[j])
     assert not res.truncated[0]
+
+
+def test_regression_spin_back_into_rail():
+    # tests/data/regression_spin_back_into_rail.json: a ball whose spin curved it back into
+    # the rail it had just left crossed the cushion and ended off the table.
+    import json
+    from pathlib import Path
+
+    from ninepool_ti import make_table
+
+    case = json.loads(
+        (Path(__file__).parent / "data" / "regression_spin_back_into_rail.json").read_text()
+    )
+    res = simulate_one(case["balls"], case["action"])
+    on = res.on_table[0]
+    assert make_table("9ft").on_cloth(res.final_xy[0][on], R, tol=1e-7).all()
+    assert not res.truncated[0]
+
+
+def test_a_ball_curving_back_into_the_rail_it_left_hits_it_again():
+    # Heavy side/back spin and elevation near a rail: after the first bounce the sliding
+    # friction turns the ball back into the same cushion (Taichi scans the quadratic path).
+    from ninepool_ti import make_table, simulate_shots
+
+    table = make_table("9ft")
+    rng = np.random.default_rng(11)
+    n = 8192  # before the fix, 2 of these 8192 cue balls crossed the rail
+    balls = np.zeros((n, 10, 2))
+    on = np.zeros((n, 10), bool)
+    on[:, 0] = True
+    # The cue ball 2-8 cm from a long or short rail, shot into it with heavy follow and a
+    # raised cue: it bounces off with its topspin still driving it back at the rail.
+    side = rng.integers(0, 4, n)
+    off = rng.uniform(0.02, 0.08, n) + R
+    along = rng.uniform(0.3, 0.7, n)
+    x = np.where(side == 0, off, np.where(side == 1, table.w - off, along * table.w))
+    y = np.where(side == 2, off, np.where(side == 3, table.l - off, along * table.l))
+    balls[:, 0] = np.stack([x, y], 1)
+    into = np.array([180.0, 0.0, 270.0, 90.0])[side]
+    act = np.stack(
+        [
+            rng.uniform(1.0, 4.0, n),
+            into + rng.uniform(-30, 30, n),
+            rng.uniform(10.0, 40.0, n),
+            rng.uniform(-0.2, 0.2, n),
+            rng.uniform(0.3, 0.5, n),
+        ],
+        1,
+    )
+    r = np.hypot(act[:, 3], act[:, 4])
+    act[:, 3:5] *= np.minimum(1.0, 0.49 / np.maximum(r, 1e-9))[:, None]
+    res = simulate_shots(balls, on, act, table=table)
+    keep = res.on_table
+    off = ~table.on_cloth(res.final_xy[:, 0], R, tol=1e-7) & keep[:, 0]
+    assert not off.any(), f"{off.sum()} of {n} cue balls ended off the cloth"
+    assert not res.truncated.any()  # and no Zeno chain of returns hits the event cap

@@ -77,6 +77,13 @@ def scan_ball(
                 if h0 <= 0.0:
                     if sg * s1 < -L.V_APPROACH_MIN:
                         tau = 0.0
+                    elif sg * s2 < 0.0:
+                        # At the nose and leaving it (a bounce just resolved), but friction
+                        # of the ball's spin pulls it back: it is at the nose again when
+                        # sg s2 t^2 + sg s1 t = 0, arriving at the speed it left with.
+                        t_ret = -s1 / s2
+                        if t_ret <= ti.min(win_i, best):
+                            tau = t_ret
                 else:
                     tau = first_quadratic(sg * s2, sg * s1, h0, ti.min(win_i, best))
                 if tau < best:
