@@ -22,6 +22,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from . import rules
+from .errors import InputError
 from .game import apply_verdict, new_game, place_cue_ball, play_shot
 from .noise import get_noise
 from .params import DEFAULT
@@ -107,15 +108,23 @@ def play_run(
         t = time.perf_counter()
         dec = agent.decide(state, table, rng)
         out.decision_s.append(time.perf_counter() - t)
-        nxt, rec = play_shot(
-            state,
-            dec.action,
-            table=table,
-            noise=noise_model,
-            seed=_shot_seed(seed, game),
-            shot_index=shot,
-            trace=keep,
-        )
+        try:
+            nxt, rec = play_shot(
+                state,
+                dec.action,
+                table=table,
+                noise=noise_model,
+                seed=_shot_seed(seed, game),
+                shot_index=shot,
+                trace=keep,
+            )
+        except InputError as e:
+            # The state and the action came from the simulator and an agent, not from the
+            # user: this is a bug of ours. Say how to replay it rather than blame the input.
+            raise RuntimeError(
+                f"internal error in game {game} of seed {seed}, shot {shot} "
+                f"({type(agent).__name__}): {e}; please report it with these numbers"
+            ) from e
         rec.macro = dec.macro
         if on_shot is not None:
             on_shot(state, dec, rec)

@@ -57,3 +57,20 @@ def test_eval_cli_writes_json_and_png(tmp_path):
     }
     assert (tmp_path / "ev.png").stat().st_size > 1000
     assert main(["eval", "--agent", "nobody", "--games", "1", "--quiet"]) == 2
+
+
+def test_a_simulator_state_that_fails_validation_is_reported_as_our_bug(monkeypatch):
+    import ninepool_ti.evaluate as E
+    from ninepool_ti.agents import get_agent
+    from ninepool_ti.errors import InputError
+
+    real = E.play_shot
+
+    def broken(*a, **kw):
+        if "shot_index" not in kw:  # the break
+            return real(*a, **kw)
+        raise InputError("ball is off the cloth", 0, "balls.cue")
+
+    monkeypatch.setattr(E, "play_shot", broken)
+    with pytest.raises(RuntimeError, match=r"internal error in game 3 of seed 5, shot 0"):
+        E.play_run(get_agent("greedy"), 3, 5)
