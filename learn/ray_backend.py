@@ -175,10 +175,13 @@ class RaySelfPlay:
             )
         self.workers = [Worker.options(**opts).remote(cfg, sp.worker_cpus) for _ in range(n)]
         self.busy = {}  # worker index -> game id in flight
+        # Waits for every actor to start (ti.init, the net); kept up to date on restarts, so
+        # reading them never queues behind a game.
+        self._pids = ray.get([w.pid.remote() for w in self.workers])
 
     def pids(self) -> list:
         """The workers' process ids (for fault injection and monitoring)."""
-        return self.ray.get([w.pid.remote() for w in self.workers])
+        return list(self._pids)
 
     def play(self, game_ids, seed, on_result=None) -> list:
         """Play ``game_ids``; ``on_result(self, log)`` is called as each game comes back
@@ -223,6 +226,7 @@ class RaySelfPlay:
                 pending[self.workers[i].pid.remote()] = (i, None)
                 continue
             if g is None:  # a probe answered: the restarted worker is up
+                self._pids[i] = out
                 submit(i)
                 continue
             fresh = g not in done

@@ -89,12 +89,15 @@ def test_a_worker_killed_mid_game_loses_only_that_game():
         if killed:
             return
         i = next(i for i, g in sp_.busy.items() if g != log.game_id)
-        os.kill(sp_.pids()[i], signal.SIGKILL)
-        killed.append(sp_.busy[i])
+        before = sp_.pids()
+        os.kill(before[i], signal.SIGKILL)
+        killed.append((i, sp_.busy[i], before[i]))
 
     try:
         logs = sp.play(ids, seed=5, on_result=kill_once)
         assert killed and sp.restarts == 1
+        i, game, pid = killed[0]
+        assert sp.pids()[i] != pid  # a new process took the dead one's place
         assert [lg.game_id for lg in logs] == ids  # every game once, none twice
         assert _tuples(logs) == _tuples(ref)  # the replayed game is the same game
         again = sp.play(ids, seed=5)  # the restarted actor works on
