@@ -73,19 +73,15 @@ def scan_ball(
                 s2 = 0.5 * nh.dot(ai)
                 sg = 1.0 if s0 >= 0.0 else -1.0
                 h0 = sg * s0 - R
-                tau = L.INF
+                # At the nose (h0 <= 0) and leaving it, a bounce just resolved; if the friction
+                # of the ball's spin pulls it back, it is at the nose again at the positive
+                # root of sg s2 t^2 + sg s1 t = 0 (arriving at the speed it left with).
+                tau = first_quadratic(sg * s2, sg * s1, ti.max(h0, 0.0), ti.min(win_i, best))
                 if h0 <= 0.0:
                     if sg * s1 < -L.V_APPROACH_MIN:
-                        tau = 0.0
-                    elif sg * s2 < 0.0:
-                        # At the nose and leaving it (a bounce just resolved), but friction
-                        # of the ball's spin pulls it back: it is at the nose again when
-                        # sg s2 t^2 + sg s1 t = 0, arriving at the speed it left with.
-                        t_ret = -s1 / s2
-                        if t_ret <= ti.min(win_i, best):
-                            tau = t_ret
-                else:
-                    tau = first_quadratic(sg * s2, sg * s1, h0, ti.min(win_i, best))
+                        tau = 0.0  # touching and approaching: the contact is now
+                    elif sg * s1 <= 0.0:
+                        tau = L.INF  # touching, not leaving: no return to find
                 if tau < best:
                     pc = ri + vi * tau + ai * (0.5 * tau * tau)
                     lam = th.dot(pc - p1)
