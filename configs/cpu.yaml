@@ -1,13 +1,14 @@
 # A laptop: the paper's algorithm with a smaller network, fewer trials and a smaller replay.
-# Beyond the paper (documented in docs/learning.md): pi is a bounded correction of the physics
-# default micro (policy_residual), a target network is refreshed every 200 steps, and where
-# Omega(s) holds only safeties a simulated sweep adds the pots it finds (selfplay.sweep), the
-# policy's own micro being tried first (search.mean_first), as the mcts player does.
+# Beyond the paper (documented in docs/learning.md): a target network is refreshed every 200
+# steps, and where Omega(s) holds only safeties a simulated sweep adds the pots it finds
+# (selfplay.sweep), the policy's own micro being tried first (search.mean_first), as the mcts
+# player does. The heads are the paper's (policy_residual: false). docs/learning.md (Runs 4-6)
+# says what a quarter of an hour of training changes with and without the sweeps.
 name: cpu
 net:
   channels: [16, 16, 32, 32, 64, 64]
   dense: 128
-  policy_residual: true
+  policy_residual: false
 learner:
   batch: 32
   lr: 3.0e-4
