@@ -115,9 +115,6 @@ def _classes():
         def pid(self):
             return os.getpid()
 
-        def device(self):
-            return self.run.device
-
         def counters(self):
             return self.run.iteration, self.run.games, self.run.run_outs
 
@@ -166,8 +163,16 @@ class RaySelfPlay:
         n = workers or default_workers(cfg)
         Worker, _ = _classes()
         opts = dict(num_cpus=max(sp.worker_cpus, 1), num_gpus=float(sp.worker_gpus))
+        res = ray.cluster_resources()
+        need_cpu = opts["num_cpus"] * n
+        if need_cpu > res.get("CPU", 0.0) + 1e-9:
+            # Ray would wait for the CPUs forever; say so instead.
+            raise ConfigError(
+                f"{n} self-play workers of {opts['num_cpus']} CPU(s) need {need_cpu} CPUs; "
+                f"the Ray cluster has {res.get('CPU', 0.0):g} (use --workers 0 for one per CPU)"
+            )
         need_gpu = sp.worker_gpus * n
-        have_gpu = ray.cluster_resources().get("GPU", 0.0)
+        have_gpu = res.get("GPU", 0.0)
         if need_gpu > have_gpu + 1e-9:
             raise ConfigError(
                 f"selfplay.worker_gpus={sp.worker_gpus} for {n} workers needs {need_gpu:g} "
@@ -296,6 +301,8 @@ def train_ray(cfg, run_dir, resume, progress, final_eval, on_iteration):
     """``learn.train.train`` on the ray backend (same arguments, same summary)."""
     from .train import postfix, progress_bar
 
+    if resume and not os.path.exists(os.path.join(run_dir, "ckpt.pt")):
+        raise ConfigError(f"--resume: no checkpoint in {run_dir}")  # before any actor starts
     t = RayTrainer(cfg, run_dir, resume)
     tc = cfg.train
     iteration, games, run_outs = t.call("counters")

@@ -142,3 +142,11 @@ def test_the_cli_trains_on_ray(tmp_path, capsys):
     summary = json.loads((run / "summary.json").read_text())
     assert summary["backend"] == "ray" and summary["games"] == 3
     assert "3 games" in capsys.readouterr().out
+
+
+def test_more_workers_than_the_cluster_has_cpus_is_a_clear_error():
+    from ninepool_ti import ConfigError
+
+    cfg = _cfg("ray", workers=3)  # the test cluster has 2 CPUs
+    with pytest.raises(ConfigError, match="need 3 CPUs; the Ray cluster has 2"):
+        ray_backend.RaySelfPlay(cfg, build_net(cfg.net), workers=3)
