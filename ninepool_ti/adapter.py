@@ -86,9 +86,10 @@ class NineBall:
         if self.sweep:
             omega = self.macros(state)
             if all(m.kind == "safe" for m in omega):
-                from .escape import sweep_macros
+                from .escape import sweep_macros, sweep_size
 
                 found = sweep_macros(state.balls, state.on_table, self.table, params=self.params)
+                self.shots_simulated += sweep_size()
                 state.omega = (found + list(omega))[: max(self.max_macros, len(found) + 1)]
         return state
 

@@ -26,13 +26,19 @@ from .table import Table
 
 SWEEP_PENALTY = 2.0  # difficulty = penalty / half-width of the potting window (rad)
 SPEEDS = (1.5, 2.5, 3.5, 5.0)  # stick speeds tried (m/s)
+STEP_DEG = 0.25  # cue-direction grid
+
+
+def sweep_size(step_deg: float = STEP_DEG, speeds=SPEEDS) -> int:
+    """Shots one sweep simulates."""
+    return len(np.arange(0.0, 360.0, step_deg)) * len(speeds)
 
 
 def sweep_macros(
     balls,
     on_table,
     table: Table,
-    step_deg: float = 0.25,
+    step_deg: float = STEP_DEG,
     speeds=SPEEDS,
     max_macros: int = 4,
     min_separation_deg: float = 1.0,

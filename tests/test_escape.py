@@ -55,3 +55,12 @@ def test_mcts_runs_out_of_the_snooker_only_with_sweep_macros():
     without = play_run(get_agent("mcts", sweep=False), SNOOKERED, 7, None, T)
     assert without.pocketed == 0 and not without.run_out
     assert with_sweep.pocketed >= 1
+
+
+def test_the_sweep_counts_in_the_shots_a_decision_simulated(snooker):
+    from ninepool_ti.escape import sweep_size
+
+    for agent in (get_agent("mcts"), get_agent("greedy", sweep=True)):
+        dec = agent.decide(snooker, T, np.random.default_rng(0))
+        assert dec.macro.kind == "sweep"
+        assert dec.info["n_simulated"] > sweep_size() == 1440 * 4

@@ -57,10 +57,12 @@ class GreedyAgent(Agent):
 
     def candidates(self, state, table):
         om = macros(state.balls, state.on_table, table)[: self.n_macros]
+        self.swept = 0  # shots the sweep simulated for this decision
         if self.sweep and all(m.kind == "safe" for m in om):
-            from ..escape import sweep_macros
+            from ..escape import sweep_macros, sweep_size
 
             om = (sweep_macros(state.balls, state.on_table, table) + om)[: self.n_macros]
+            self.swept = sweep_size()
         acts, owner = [], []
         for j, m in enumerate(om):
             v = natural_speed(m)
@@ -78,7 +80,7 @@ class GreedyAgent(Agent):
         oo = np.repeat(state.on_table[None], k, 0)
         res = simulate_shots(bb, oo, acts, table=table, validate_input=False)
         score, _ = score_outcomes(res, state.on_table, table)
-        n_sim = k
+        n_sim = k + self.swept
         best = int(np.argmax(score))
         if self.noise is not None and self.robust > 1 and score.max() > 0:
             # Rank the best few by their mean under the noise the shot will meet.
