@@ -71,30 +71,23 @@ def sweep_macros(
     grid = pots.reshape(nv, nphi)
     if not grid.any():
         return []
-    # Width of the run of potting directions each pot sits in (circular), in grid steps.
-    width = np.zeros_like(grid, dtype=np.int64)
+    # Runs of consecutive potting directions (circular) per speed: (width in steps, speed
+    # index, the run's middle direction, its most forgiving one).
+    cand = []
     for i in range(nv):
         row = grid[i]
         if row.all():
-            width[i] = nphi
+            cand.append((nphi, i, 0))
             continue
         start = int(np.argmin(row))  # a miss: runs never wrap past it
-        order = (np.arange(nphi) + start) % nphi
         run = []
-        for j in order:
+        for j in ((np.arange(nphi) + start) % nphi).tolist() + [start]:
             if row[j]:
                 run.append(j)
             elif run:
-                width[i, run] = len(run)
+                cand.append((len(run), i, run[len(run) // 2]))
                 run = []
-        if run:
-            width[i, run] = len(run)
-    # The middle of each run is its most forgiving direction.
-    cand = []
-    for i, j in zip(*np.nonzero(grid)):
-        w = int(width[i, j])
-        cand.append((w, i, j))
-    cand.sort(key=lambda c: -c[0])
+    cand.sort(key=lambda c: -c[0])  # widest first (stable: slower speeds first on ties)
     out, taken = [], []
     C = balls[0]
     for w, i, j in cand:

@@ -36,6 +36,15 @@ def test_every_sweep_macro_pots_when_played_as_found(snooker):
     acts = np.array([(m.speed, m.phi, 0.0, 0.0, 0.0) for m in found])
     assert all(_pots(snooker, acts))
     assert all(m.kind == "sweep" and m.target == 1 and natural_speed(m) == m.speed for m in found)
+    # Each aim is the middle of its window: where the window is 3+ steps wide, the
+    # directions one step either side pot too.
+    from ninepool_ti.escape import STEP_DEG, SWEEP_PENALTY
+
+    for m in found:
+        width = round(2 * SWEEP_PENALTY / m.difficulty / np.radians(STEP_DEG))
+        if width >= 3:
+            side = np.array([(m.speed, m.phi + d, 0, 0, 0) for d in (-STEP_DEG, STEP_DEG)])
+            assert all(_pots(snooker, side)), (m.phi, width)
     # Widest window first, and distinct directions.
     diffs = [m.difficulty for m in found]
     assert diffs == sorted(diffs)
@@ -64,3 +73,23 @@ def test_the_sweep_counts_in_the_shots_a_decision_simulated(snooker):
         dec = agent.decide(snooker, T, np.random.default_rng(0))
         assert dec.macro.kind == "sweep"
         assert dec.info["n_simulated"] > sweep_size() == 1440 * 4
+
+
+def test_a_sweep_aims_at_the_middle_of_a_wide_window():
+    # A straight-in shot into a corner: the widest potting window is centred on the line.
+    pocket = T.pockets[5, :2]
+    d = (np.array([T.w / 2, T.l / 2]) - pocket) / np.linalg.norm([T.w / 2, T.l / 2] - pocket)
+    balls = np.zeros((10, 2))
+    on = np.zeros(10, bool)
+    balls[1], balls[0] = pocket + 0.35 * d, pocket + 1.0 * d
+    on[[0, 1]] = True
+    best = sweep_macros(balls, on, T)[0]
+    from ninepool_ti.escape import STEP_DEG, SWEEP_PENALTY
+
+    width = round(2 * SWEEP_PENALTY / best.difficulty / np.radians(STEP_DEG))
+    assert width >= 3
+    line = np.degrees(np.arctan2(-d[1], -d[0])) % 360  # the straight-in aim lies in the window
+    assert abs((best.phi - line + 180) % 360 - 180) <= width * STEP_DEG / 2
+    state = type("S", (), {"balls": balls, "on_table": on})
+    side = np.array([(best.speed, best.phi + s * STEP_DEG, 0, 0, 0) for s in (-1, 1)])
+    assert all(_pots(state, side))
