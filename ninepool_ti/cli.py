@@ -10,7 +10,7 @@ import tempfile
 
 import numpy as np
 
-from .errors import NinepoolError
+from .errors import ConfigError, InputError, NinepoolError
 
 UNITS = """conventions (the same as pooltool's):
   SI units. Table frame: origin at the corner of the playing surface at the cushion noses,
@@ -87,14 +87,11 @@ def _noise(name):
     try:
         return get_noise(name)
     except NinepoolError as e:
-        from .errors import InputError
-
         raise InputError(str(e), field="noise") from None
 
 
 def _judge(batch, res):
     from . import rules
-    from .errors import InputError
 
     ctxs = []
     for sid, shot in zip(batch.ids, batch.raw):
@@ -129,8 +126,6 @@ def _import_rl(name):
         try:
             import learn.agent  # noqa: F401
         except ImportError as e:
-            from .errors import ConfigError
-
             raise ConfigError(f"the rl agent needs torch and the learn package: {e}") from None
 
 
@@ -184,8 +179,6 @@ def cmd_play(args) -> int:
     from .table import make_table
 
     if os.path.splitext(args.output)[1].lower() not in (".gif", ".mp4"):
-        from .errors import InputError
-
         raise InputError(f"--output must end in .gif or .mp4, not {args.output!r}")
     _set_arch(args)
     table = make_table(args.table)
@@ -201,7 +194,6 @@ def cmd_play(args) -> int:
 
 def cmd_features(args) -> int:
     from .aiming import macros
-    from .errors import InputError
     from .features import feature_sheet
     from .shotio import parse_shots
     from .table import make_table
@@ -239,8 +231,6 @@ def cmd_train(args) -> int:
         from learn import config as C
         from learn.train import fresh_dir, train
     except ImportError as e:
-        from .errors import ConfigError
-
         raise ConfigError(f"training needs torch and the learn package: {e}") from None
     import time
 
@@ -255,15 +245,11 @@ def cmd_train(args) -> int:
     )
     if args.resume:
         if not args.run_dir:
-            from .errors import ConfigError
-
             raise ConfigError("--resume needs --run-dir runs/NAME")
         if not args.config_given:
             cfg = C.load(os.path.join(run_dir, "config.yaml"), args.set or ())
             _apply_backend(cfg, args)
     elif os.path.exists(os.path.join(run_dir, "ckpt.pt")) and not args.fresh:
-        from .errors import ConfigError
-
         raise ConfigError(
             f"{run_dir} holds a run: pass --resume to continue or --fresh to start over"
         )
@@ -294,14 +280,10 @@ def _apply_backend(cfg, args):
         cfg.train.backend = args.backend
     if args.address is not None:
         if cfg.train.backend != "ray":
-            from .errors import ConfigError
-
             raise ConfigError("--address is for --backend ray")
         cfg.train.address = args.address
     if args.workers is not None:
         if args.workers < 0:
-            from .errors import ConfigError
-
             raise ConfigError(f"--workers must be 0 or more, not {args.workers}")
         cfg.selfplay.workers = args.workers
 
@@ -314,8 +296,6 @@ def cmd_render(args) -> int:
 
     batch = load_shots(args.input, args.table)
     if args.shot not in batch.ids:
-        from .errors import InputError
-
         raise InputError(f"no shot with id {args.shot!r} in {args.input}", field="--shot")
     k = batch.ids.index(args.shot)
     table = make_table(batch.table)
