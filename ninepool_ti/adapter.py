@@ -84,13 +84,13 @@ class NineBall:
     def root(self, balls, on_table) -> NineState:
         state = NineState(np.asarray(balls, float), np.asarray(on_table, bool))
         if self.sweep:
-            omega = self.macros(state)
-            if all(m.kind == "safe" for m in omega):
-                from .escape import sweep_macros, sweep_size
+            from .escape import with_sweeps
 
-                found = sweep_macros(state.balls, state.on_table, self.table, params=self.params)
-                self.shots_simulated += sweep_size()
-                state.omega = (found + list(omega))[: max(self.max_macros, len(found) + 1)]
+            omega = self.macros(state)
+            both, n = with_sweeps(omega, state.balls, state.on_table, self.table, self.params)
+            if n:
+                self.shots_simulated += n
+                state.omega = both[: max(self.max_macros, len(both) - len(omega) + 1)]
         return state
 
     def macros(self, state: NineState):

@@ -34,6 +34,15 @@ def sweep_size(step_deg: float = STEP_DEG, speeds=SPEEDS) -> int:
     return len(np.arange(0.0, 360.0, step_deg)) * len(speeds)
 
 
+def with_sweeps(omega: list, balls, on_table, table: Table, params=DEFAULT):
+    """(macros, shots simulated): ``omega`` itself when it has a way to pot, else the sweep
+    macros found for the state followed by ``omega``'s safeties."""
+    if not all(m.kind == "safe" for m in omega):
+        return list(omega), 0
+    found = sweep_macros(balls, on_table, table, params=params)
+    return found + list(omega), sweep_size()
+
+
 def sweep_macros(
     balls,
     on_table,

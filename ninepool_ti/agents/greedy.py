@@ -58,11 +58,11 @@ class GreedyAgent(Agent):
     def candidates(self, state, table):
         om = macros(state.balls, state.on_table, table)[: self.n_macros]
         self.swept = 0  # shots the sweep simulated for this decision
-        if self.sweep and all(m.kind == "safe" for m in om):
-            from ..escape import sweep_macros, sweep_size
+        if self.sweep:
+            from ..escape import with_sweeps
 
-            om = (sweep_macros(state.balls, state.on_table, table) + om)[: self.n_macros]
-            self.swept = sweep_size()
+            om, self.swept = with_sweeps(om, state.balls, state.on_table, table)
+            om = om[: self.n_macros]
         acts, owner = [], []
         for j, m in enumerate(om):
             v = natural_speed(m)
