@@ -7,13 +7,13 @@ self-play games/hour, for the small (configs/cpu.yaml) and the paper's network, 
 from __future__ import annotations
 
 import argparse
-import json
 import os
 import tempfile
 import time
 
 import numpy as np
 import torch
+from bench_common import write_json
 
 
 def _time(f, min_s=1.0):
@@ -113,11 +113,7 @@ def main():
         f"{sp['games_per_hour']:,.0f} games/hour = {sp['games_per_day']:,.0f}/day "
         f"(paper: 80,000/day on 16 CPUs + 2 GPUs)"
     )
-    if args.json:
-        os.makedirs(os.path.dirname(os.path.abspath(args.json)), exist_ok=True)
-        with open(args.json, "w") as f:
-            json.dump(out, f, indent=1)
-        print(f"wrote {args.json}")
+    write_json(args.json, out)
 
 
 if __name__ == "__main__":

@@ -17,6 +17,8 @@ import sys
 import tempfile
 import time
 
+from bench_common import write_json
+
 CHILD = "--child"
 
 
@@ -133,11 +135,7 @@ def main():
                 f"{row['shots_per_s']:>10.0f} {row['events_per_shot']:>8.1f} "
                 f"{row['us_per_event']:>9.2f}"
             )
-    if args.json:
-        os.makedirs(os.path.dirname(os.path.abspath(args.json)), exist_ok=True)
-        with open(args.json, "w") as f:
-            json.dump(results, f, indent=1)
-        print(f"wrote {args.json}")
+    write_json(args.json, results)
 
 
 if __name__ == "__main__":

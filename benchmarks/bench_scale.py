@@ -12,11 +12,11 @@ configuration first plays --warmup games.
 from __future__ import annotations
 
 import argparse
-import json
 import os
 import time
 
 import torch
+from bench_common import write_json
 
 
 def _signature(logs):
@@ -101,11 +101,7 @@ def main():
         "rows": rows,
         "identical_games": identical,
     }
-    if args.json:
-        os.makedirs(os.path.dirname(os.path.abspath(args.json)), exist_ok=True)
-        with open(args.json, "w") as f:
-            json.dump(out, f, indent=1)
-        print(f"wrote {args.json}")
+    write_json(args.json, out)
     return 0 if identical else 1
 
 

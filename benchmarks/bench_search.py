@@ -11,11 +11,10 @@ own bookkeeping (the rest). Prints a table and writes JSON.
 from __future__ import annotations
 
 import argparse
-import json
-import os
 import time
 
 import numpy as np
+from bench_common import write_json
 
 
 class Clock:
@@ -136,20 +135,15 @@ def main():
             f"{r['share_game_logic']:>6.1%} {r['share_evaluator']:>6.1%} "
             f"{r['share_planner']:>8.1%}"
         )
-    if args.json:
-        os.makedirs(os.path.dirname(os.path.abspath(args.json)), exist_ok=True)
-        with open(args.json, "w") as f:
-            json.dump(
-                {
-                    "positions": len(states),
-                    "max_steps": args.max_steps,
-                    "rows": rows,
-                    "omega_states_per_s": aim,
-                },
-                f,
-                indent=1,
-            )
-        print(f"wrote {args.json}")
+    write_json(
+        args.json,
+        {
+            "positions": len(states),
+            "max_steps": args.max_steps,
+            "rows": rows,
+            "omega_states_per_s": aim,
+        },
+    )
 
 
 if __name__ == "__main__":
