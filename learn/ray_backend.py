@@ -27,7 +27,6 @@ from __future__ import annotations
 
 import collections
 import os
-import time
 
 from ninepool_ti.errors import ConfigError
 
@@ -119,14 +118,13 @@ def _classes():
             return self.run.iteration, self.run.games, self.run.run_outs
 
         def iterate(self):
-            from .train import after_iteration
+            return self.run.step(self.sp, self._faults)
 
-            row = self.run.iterate(self.sp)
-            row["faults/worker_restarts"] = self.sp.restarts
-            row["faults/learner_restarts"] = self.restarts
-            self.run.commit()
-            after_iteration(self.run)
-            return row, self.run.games, self.run.run_outs
+        def _faults(self):
+            return {
+                "faults/worker_restarts": self.sp.restarts,
+                "faults/learner_restarts": self.restarts,
+            }
 
         def finish(self, final_eval, extra):
             from .train import finish
@@ -138,14 +136,12 @@ def _classes():
     return SelfPlayWorker, Learner
 
 
-def default_workers(cfg) -> int:
-    """``selfplay.workers``, or (0) as many workers as the cluster's CPUs hold."""
-    ray = _ray()
+def default_workers(cfg, resources: dict) -> int:
+    """``selfplay.workers``, or (0) as many workers as the cluster's ``resources`` hold."""
     sp = cfg.selfplay
     if sp.workers > 0:
         return sp.workers
-    cpus = int(ray.cluster_resources().get("CPU", 1))
-    return max(1, cpus // max(sp.worker_cpus, 1))
+    return max(1, int(resources.get("CPU", 1)) // max(sp.worker_cpus, 1))
 
 
 class RaySelfPlay:
@@ -160,10 +156,10 @@ class RaySelfPlay:
         self.version = 0
         self.restarts = 0
         sp = cfg.selfplay
-        n = workers or default_workers(cfg)
+        res = ray.cluster_resources()
+        n = workers or default_workers(cfg, res)
         Worker, _ = _classes()
         opts = dict(num_cpus=max(sp.worker_cpus, 1), num_gpus=float(sp.worker_gpus))
-        res = ray.cluster_resources()
         need_cpu = opts["num_cpus"] * n
         if need_cpu > res.get("CPU", 0.0) + 1e-9:
             # Ray would wait for the CPUs forever; say so instead.
@@ -299,31 +295,11 @@ class RayTrainer:
 
 def train_ray(cfg, run_dir, resume, progress, final_eval, on_iteration):
     """``learn.train.train`` on the ray backend (same arguments, same summary)."""
-    from .train import postfix, progress_bar
+    from .train import loop
 
     if resume and not os.path.exists(os.path.join(run_dir, "ckpt.pt")):
         raise ConfigError(f"--resume: no checkpoint in {run_dir}")  # before any actor starts
     t = RayTrainer(cfg, run_dir, resume)
-    tc = cfg.train
-    iteration, games, run_outs = t.call("counters")
-    bar = progress_bar(cfg, iteration) if progress else None
-    t_start = time.perf_counter()
-    try:
-        while iteration < tc.iterations:
-            if tc.time_budget_s and time.perf_counter() - t_start > tc.time_budget_s:
-                break
-            row, games, run_outs = t.call("iterate")
-            # After a learner restart the new learner resumed from its checkpoint, so the
-            # iteration may step back: take its count.
-            iteration = row["iteration"]
-            if on_iteration is not None:
-                on_iteration(t, row)
-            if bar is not None:
-                bar.n = iteration
-                bar.set_postfix(**postfix(row, games, run_outs))
-        extra = {"backend": "ray", "learner_restarts": t.learner_restarts}
-        summary = t.call("finish", final_eval, extra)
-    finally:
-        if bar is not None:
-            bar.close()
-    return summary
+    iteration, _, _ = t.call("counters")
+    loop(cfg, iteration, lambda: t.call("iterate"), progress, on_iteration, t)
+    return t.call("finish", final_eval, {"backend": "ray", "learner_restarts": t.learner_restarts})

@@ -155,6 +155,17 @@ class Run:
         self._pending = (row, logs)
         return row
 
+    def step(self, selfplay, extra=None) -> tuple:
+        """One whole iteration: play and learn, add ``extra()`` (read once the games are
+        played) to the row, commit it, run the periodic evaluation; returns (row, games,
+        run_outs)."""
+        row = self.iterate(selfplay)
+        if extra is not None:
+            row.update(extra())
+        self.commit()
+        after_iteration(self)
+        return row, self.games, self.run_outs
+
     def commit(self):
         """Checkpoint first, then the rows: a crash between the two only loses rows that the
         resumed run writes again."""
@@ -177,27 +188,44 @@ class Run:
                     self.tb.add_scalar(k, v, self.iteration)
 
 
-def progress_bar(cfg: C.TrainConfig, initial: int):
-    from tqdm import tqdm
+def loop(cfg: C.TrainConfig, iteration: int, step, progress: bool, on_iteration, ctx):
+    """The outer loop of both backends: ``step()`` -> (row, games, run_outs) runs one
+    iteration, until ``train.iterations`` or ``train.time_budget_s``, with the progress bar
+    and ``on_iteration(ctx, row)``. A step may return an earlier iteration than the last one
+    (a restarted learner resumed from its checkpoint): the bar follows it."""
+    tc = cfg.train
+    bar = None
+    if progress:
+        from tqdm import tqdm
 
-    return tqdm(
-        total=cfg.train.iterations,
-        initial=initial,
-        desc=f"train {cfg.name}",
-        unit="it",
-        dynamic_ncols=True,
-    )
-
-
-def postfix(row: dict, games: int, run_outs: int) -> dict:
-    """The progress bar's live figures."""
-    return dict(
-        games=row["games"],
-        tuples=row["tuples"],
-        loss=f"{row.get('losses/loss_total', float('nan')):.3f}",
-        run_out=f"{run_outs / max(games, 1):.2f}",
-        gph=f"{row['charts/games_per_hour']:.0f}",
-    )
+        bar = tqdm(
+            total=tc.iterations,
+            initial=iteration,
+            desc=f"train {cfg.name}",
+            unit="it",
+            dynamic_ncols=True,
+        )
+    t_start = time.perf_counter()
+    try:
+        while iteration < tc.iterations:
+            if tc.time_budget_s and time.perf_counter() - t_start > tc.time_budget_s:
+                break
+            row, games, run_outs = step()
+            iteration = row["iteration"]
+            if on_iteration is not None:
+                on_iteration(ctx, row)
+            if bar is not None:
+                bar.n = iteration
+                bar.set_postfix(
+                    games=row["games"],
+                    tuples=row["tuples"],
+                    loss=f"{row.get('losses/loss_total', float('nan')):.3f}",
+                    run_out=f"{run_outs / max(games, 1):.2f}",
+                    gph=f"{row['charts/games_per_hour']:.0f}",
+                )
+    finally:
+        if bar is not None:
+            bar.close()
 
 
 def after_iteration(run: Run):
@@ -224,25 +252,11 @@ def train(
 
         return train_ray(cfg, run_dir, resume, progress, final_eval, on_iteration)
     run = Run(cfg, run_dir, resume)
-    tc = cfg.train
     sp = SelfPlay(cfg, run.net)
-    bar = progress_bar(cfg, run.iteration) if progress else None
-    t_start = time.perf_counter()
+
     try:
-        while run.iteration < tc.iterations:
-            if tc.time_budget_s and time.perf_counter() - t_start > tc.time_budget_s:
-                break
-            row = run.iterate(sp)
-            run.commit()
-            if on_iteration is not None:
-                on_iteration(run, row)
-            if bar is not None:
-                bar.update(1)
-                bar.set_postfix(**postfix(row, run.games, run.run_outs))
-            after_iteration(run)
+        loop(cfg, run.iteration, lambda: run.step(sp), progress, on_iteration, run)
     finally:
-        if bar is not None:
-            bar.close()
         sp.close()
     return finish(run, final_eval, {"backend": "local"})
 
