@@ -142,6 +142,7 @@ def from_dict(d: dict, source: str = "config") -> TrainConfig:
                 + (f" (and {bad[1:]})" if bad[1:] else "")
                 + f"; known keys of {sec}: {sorted(fields)}"
             )
+        choices = CHOICES.get(sec, {})
         for k, v in vals.items():
             default = fields[k].default
             if isinstance(default, (int, float)) and not isinstance(default, bool):
@@ -149,8 +150,6 @@ def from_dict(d: dict, source: str = "config") -> TrainConfig:
                     raise ConfigError(f"{source}: {sec}.{k} must be a number, got {v!r}")
             if isinstance(default, bool) and not isinstance(v, bool):
                 raise ConfigError(f"{source}: {sec}.{k} must be true or false, got {v!r}")
-        choices = CHOICES.get(sec, {})
-        for k, v in vals.items():
             if k in choices and v not in choices[k]:
                 raise ConfigError(f"{source}: {sec}.{k} must be one of {choices[k]}, got {v!r}")
         try:
