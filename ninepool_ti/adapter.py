@@ -1,9 +1,11 @@
 """Nine-ball as a ``search.MacroGame``: macros are Omega(s), micros (dpsi, V0, theta, a, b).
 
-One ``simulate`` call is one ``simulate_shots`` kernel launch for its K micros, then one
-batched ``macros_batch`` for the K next states (cached on them, so the planner's later
-``macros(s')`` calls cost nothing). Rewards are the paper's: 1 for a legal 9, 0 for another
-legal pot, -1 for a miss or a foul; a run ends (terminal) on anything but a legal pot.
+One ``simulate`` (or ``simulate_batch``: rows of several macros) call is one
+``simulate_shots`` kernel launch for its K micros, one vectorised referee
+(``rules.rewards_batch``), then one batched ``macros_batch`` for the K next states (cached on
+them, so the planner's later ``macros(s')`` calls cost nothing). Rewards are the paper's: 1
+for a legal 9, 0 for another legal pot, -1 for a miss or a foul; a run ends (terminal) on
+anything but a legal pot.
 """
 
 from __future__ import annotations
@@ -39,11 +41,15 @@ class NineState:
 
 def micros_to_actions(macro, micros: np.ndarray, params=DEFAULT) -> np.ndarray:
     """[K, 5] actions (V0, phi, theta, a, b) for a macro and micros [K, 5]; tip offsets are
-    pulled inside the miscue disc."""
+    pulled inside the miscue disc. ``macro`` may also be a sequence of K macros, one per row."""
     m = np.asarray(micros, dtype=np.float64)
+    if isinstance(macro, (list, tuple)):
+        phi = np.array([a.phi for a in macro], dtype=np.float64)
+    else:
+        phi = macro.phi
     act = np.empty_like(m)
     act[:, 0] = m[:, 1]
-    act[:, 1] = (macro.phi + m[:, 0]) % 360.0
+    act[:, 1] = (phi + m[:, 0]) % 360.0
     act[:, 2] = m[:, 2]
     ab = m[:, 3:5].copy()
     r = np.hypot(ab[:, 0], ab[:, 1])
@@ -101,6 +107,7 @@ class NineBall:
         return state.omega
 
     def _outcomes(self, state, macro, micros, noise_seed=None):
+        """Outcomes of K micros; ``macro`` is one macro or a list of K (one per row)."""
         acts = micros_to_actions(macro, micros, self.params)
         k = len(acts)
         if noise_seed is not None and self.noise is not None:
@@ -111,11 +118,10 @@ class NineBall:
             bb, oo, acts, table=self.table, params=self.params, validate_input=False
         )
         self.shots_simulated += k
-        verdicts = rules.judge_batch(res, oo)
-        rewards = np.array([rules.reward(v) for v in verdicts])
-        terminal = np.array([not v.continues for v in verdicts])
+        rewards, continues = rules.rewards_batch(res, oo)
+        terminal = ~continues
         nxt = [NineState(res.final_xy[i], res.on_table[i]) for i in range(k)]
-        live = np.nonzero(~terminal)[0]
+        live = np.nonzero(continues)[0]
         if len(live):
             om = macros_batch(
                 res.final_xy[live], res.on_table[live], self.table, max_per_state=self.max_macros
@@ -130,5 +136,12 @@ class NineBall:
             return self._outcomes(state, macro, micros, noise_seed=self.seed * 7919 + self._calls)
         return self._outcomes(state, macro, micros)
 
+    def simulate_batch(self, state, macros, micros):
+        """Rows with different macros in one kernel launch (``search.BatchMacroGame``)."""
+        return self.simulate(state, list(macros), micros)
+
     def simulate_noisy(self, state, macro, micros, seed):
         return self._outcomes(state, macro, micros, noise_seed=int(seed))
+
+    def simulate_noisy_batch(self, state, macros, micros, seed):
+        return self.simulate_noisy(state, list(macros), micros, seed)

@@ -75,8 +75,8 @@ def sweep_macros(
         params=params,
         validate_input=False,
     )
-    verdicts = rules.judge_batch(res, np.repeat(on[None], k, 0))
-    pots = np.array([rules.reward(v) >= 0 for v in verdicts])  # a legal pot (or the 9)
+    rewards, _ = rules.rewards_batch(res, np.repeat(on[None], k, 0))
+    pots = rewards >= 0  # a legal pot (or the 9)
     grid = pots.reshape(nv, nphi)
     if not grid.any():
         return []

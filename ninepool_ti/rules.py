@@ -303,6 +303,46 @@ def judge_batch(
     return [judge(s, c) for s, c in zip(summaries, contexts)]
 
 
+def rewards_batch(results, on_table_before) -> tuple:
+    """``(rewards [N], continues [N])`` of N ordinary shots (not a break, not a push-out),
+    vectorised: what ``reward(judge(...))`` and ``judge(...).continues`` give shot by shot,
+    without building a summary or verdict per shot (the search judges every trial outcome).
+
+    A shot is a foul (reward -1) under WPA 6.1 (scratch), 6.2 (no contact, or the lowest ball
+    not hit first) or 6.3 (nothing pocketed and no rail after contact); a legal shot wins (1)
+    if the 9 dropped (2.5), continues (0) if another object ball did, else ends the turn (-1).
+    The consecutive-foul count does not change either output (a foul is -1 and ends the turn).
+    ``on_table_before`` [N, 10] must hold an object ball in every row.
+    """
+    first_hit = np.asarray(results.first_hit).astype(np.int64).reshape(-1)
+    pocket = np.asarray(results.pocket)
+    rac = np.asarray(results.rail_after_contact)
+    obj_on = np.asarray(on_table_before)[:, 1:].astype(bool)
+    n = first_hit.shape[0]
+    if obj_on.shape != (n, 9) or pocket.shape != (n, 10) or rac.shape != (n, 10):
+        raise InputError(
+            f"results and on_table_before must describe {n} shots of 10 balls",
+            field="on_table_before",
+        )
+    if not obj_on.any(axis=1).all():
+        bad = int(np.nonzero(~obj_on.any(axis=1))[0][0])
+        raise InputError(
+            "no object ball on the table before the shot", shot_id=bad, field="on_table_before"
+        )
+    lowest = obj_on.argmax(axis=1) + 1
+    dropped = pocket >= 0
+    any_obj = dropped[:, 1:].any(axis=1)
+    foul = (
+        dropped[:, CUE]
+        | (first_hit != lowest)  # covers no contact (-1) too
+        | (~any_obj & ~(rac > 0).any(axis=1))
+    )
+    win = ~foul & dropped[:, NINE]
+    continues = ~foul & ~win & any_obj
+    rewards = np.where(win, 1.0, np.where(continues, 0.0, -1.0))
+    return rewards, continues
+
+
 # ----- geometry --------------------------------------------------------------------------
 def _others(balls, on_table, skip=None):
     balls = np.asarray(balls, dtype=np.float64)
@@ -393,6 +433,7 @@ __all__ = [
     "judge",
     "judge_batch",
     "reward",
+    "rewards_batch",
     "summaries_from_results",
     "spot_position",
     "valid_placement",

@@ -326,12 +326,19 @@ def _simulate_grouped(
     micros: np.ndarray,
     stats: SearchStats,
 ) -> _Outcome:
-    """Simulate ``K`` proposals with one ``game.simulate`` call per distinct macro.
+    """Simulate ``K`` proposals: ONE ``game.simulate_batch`` call when the game has it
+    (``BatchMacroGame``), else one ``game.simulate`` call per distinct macro.
 
     Groups are simulated in ascending macro index, rows of a group in proposal order; the
     outcomes are scattered back to proposal order.
     """
     k = len(macro_index)
+    batch = getattr(game, "simulate_batch", None)
+    if callable(batch):
+        stats.simulate_calls += 1
+        stats.simulated_rows += k
+        rows_macros = [macros[int(a)] for a in macro_index]
+        return _check_outcome(batch(state, rows_macros, micros), k, "simulate_batch")
     next_states: List[Any] = [None] * k
     rewards = np.empty(k)
     terminal = np.empty(k, dtype=bool)
@@ -510,19 +517,32 @@ def _decide(
             robust_values = np.zeros(len(robust_children))
             sub_macro = {int(sb): k for k, sb in enumerate(tree.subs_of(ROOT))}
             owners = np.array([sub_macro[int(tree.child_sub[c])] for c in robust_children])
-            # One simulate_noisy call per macro among the candidates (ascending macro index).
-            for k in np.unique(owners):
-                rows = owners == k
-                robust_values[rows] = _robust_values(
+            if callable(getattr(game, "simulate_noisy_batch", None)):
+                # All candidates, whatever their macro, in one simulate_noisy_batch call.
+                robust_values = _robust_values(
                     game,
                     evaluator,
                     state,
-                    macros[int(k)],
-                    tree.child_micro[robust_children[rows]],
+                    [macros[int(k)] for k in owners],
+                    tree.child_micro[robust_children],
                     config,
                     robust_rng,
                     stats,
                 )
+            else:
+                # One simulate_noisy call per macro among the candidates (ascending index).
+                for k in np.unique(owners):
+                    rows = owners == k
+                    robust_values[rows] = _robust_values(
+                        game,
+                        evaluator,
+                        state,
+                        macros[int(k)],
+                        tree.child_micro[robust_children[rows]],
+                        config,
+                        robust_rng,
+                        stats,
+                    )
             pick = int(np.argmax(robust_values))
             child = int(robust_children[pick])
             value = float(robust_values[pick])
@@ -564,6 +584,9 @@ def _robust_values(
 ) -> np.ndarray:
     """Mean value of each candidate micro ``[C, d]`` over ``M = config.robust`` noisy replays.
 
+    ``macro`` is the candidates' one macro, or a list of ``C`` macros (one per candidate) for
+    a game with ``simulate_noisy_batch``.
+
     One ``simulate_noisy`` call on the ``C * M`` rows (each candidate repeated ``M`` times,
     the game drawing independent noise per row from one seed) and one ``evaluator.q`` call
     for their non-terminal outcomes; the value of a replay is ``r + gamma * max Q(s', .)``.
@@ -573,9 +596,14 @@ def _robust_values(
     rows = np.repeat(candidates, draws, axis=0)
     seed = int(rng.integers(0, 2**_SEED_BITS))
     stats.noisy_simulate_calls += 1
-    outcome = _check_outcome(
-        game.simulate_noisy(state, macro, rows, seed), len(rows), "simulate_noisy"
-    )
+    if isinstance(macro, list):  # one macro per candidate: game.simulate_noisy_batch
+        per_row = [m for m in macro for _ in range(draws)]
+        result = game.simulate_noisy_batch(state, per_row, rows, seed)
+        outcome = _check_outcome(result, len(rows), "simulate_noisy_batch")
+    else:
+        outcome = _check_outcome(
+            game.simulate_noisy(state, macro, rows, seed), len(rows), "simulate_noisy"
+        )
     best = _evaluate_next(game, evaluator, outcome, stats).best
     values = outcome.rewards + config.gamma * np.where(outcome.terminal, 0.0, best)
     return values.reshape(len(candidates), draws).mean(axis=1)

@@ -101,8 +101,28 @@ class MacroGame(Protocol):
         Returns:
             ``(next_states, rewards, terminal)``: a sequence of ``K`` states, float ``[K]``
             rewards and bool ``[K]`` terminal flags, row ``i`` being the outcome of
-            ``micros[i]``. The search calls this once per macro per batch, so vectorise it.
+            ``micros[i]``. The search calls this once per macro per batch (or, when the game
+            also has ``simulate_batch``, not at all), so vectorise it.
         """
+        ...
+
+
+@runtime_checkable
+class BatchMacroGame(MacroGame, Protocol):
+    """A ``MacroGame`` that can play a batch whose rows use different macros in one call.
+
+    Optional. When a game has ``simulate_batch`` the search simulates each batch of ``K``
+    trials in ONE call instead of one ``simulate`` call per distinct macro; a game whose
+    simulation is a kernel launch (nine-ball: one ``simulate_shots`` call) pays its launch and
+    bookkeeping cost once per batch. It must give the same outcomes as ``simulate`` row by
+    row (the tests of ``search`` check that a plan does not depend on which one is used).
+    """
+
+    def simulate_batch(
+        self, state: Any, macros: Sequence[Any], micros: np.ndarray
+    ) -> SimulateResult:
+        """Row ``i`` plays ``macros[i]`` (``K`` macros of ``self.macros(state)``, repeats
+        allowed) refined by ``micros[i]``; returns what ``simulate`` would, row by row."""
         ...
 
 
@@ -125,6 +145,10 @@ class NoisyMacroGame(MacroGame, Protocol):
         the same micro several times in one call to average over noise draws.
         """
         ...
+
+    # Optional, as ``simulate_batch`` is for ``simulate``: when the game has
+    # ``simulate_noisy_batch(state, macros, micros, seed)`` (row ``i`` plays ``macros[i]``)
+    # the robust replays of every candidate, whatever its macro, are one call.
 
 
 @runtime_checkable

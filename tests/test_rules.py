@@ -6,6 +6,7 @@ from types import SimpleNamespace
 import numpy as np
 import pytest
 
+from ninepool_ti import rules
 from ninepool_ti.errors import InputError
 from ninepool_ti.rules import (
     ShotContext,
@@ -456,3 +457,49 @@ def test_judge_batch():
     assert v[0].winner == "shooter" and v[2].foul == "wrong_ball_first"
     with pytest.raises(InputError):
         judge_batch(r, on, ctxs[:2])
+
+
+def random_results(n, rng):
+    """n random shot records: random first contact, drops, rails after contact and balls on."""
+    on = rng.random((n, 10)) < 0.6
+    on[:, 0] = True
+    on[np.arange(n), rng.integers(1, 10, n)] = True  # an object ball is always on
+    r = SimpleNamespace(
+        first_hit=rng.choice([-1, 1, 2, 3, 4, 5, 6, 7, 8, 9], n).astype(np.int8),
+        pocket=np.where((rng.random((n, 10)) < 0.15) & on, rng.integers(0, 6, (n, 10)), -1),
+        pocket_time=rng.random((n, 10)),
+        cushion_hits=rng.integers(0, 3, (n, 10)),
+        rail_after_contact=(rng.random((n, 10)) < 0.1).astype(np.int32),
+    )
+    lowest = on[:, 1:].argmax(1) + 1
+    hit_lowest = rng.random(n) < 0.5  # most random first hits would be fouls
+    r.first_hit[hit_lowest] = lowest[hit_lowest]
+    return r, on
+
+
+def test_rewards_batch_matches_judge_shot_by_shot():
+    # The vectorised referee the search uses must agree with judge() on every ordinary shot,
+    # whatever the foul count before it.
+    r, on = random_results(4000, np.random.default_rng(0))
+    rewards, continues = rules.rewards_batch(r, on)
+    for ctx in (ShotContext(), ShotContext(fouls_in_a_row=2)):
+        verdicts = judge_batch(r, on, ctx)
+        np.testing.assert_array_equal(rewards, [reward(v) for v in verdicts])
+        np.testing.assert_array_equal(continues, [v.continues for v in verdicts])
+    # The sample covers every outcome: wins, continuing pots, fouls and plain misses.
+    assert set(np.unique(rewards)) == {-1.0, 0.0, 1.0}
+    kinds = {v.foul for v in judge_batch(r, on)}
+    assert {None, "scratch", "no_contact", "wrong_ball_first", "no_rail"} <= kinds
+
+
+def test_rewards_batch_wpa_cases():
+    r, on = fake_results()
+    rewards, continues = rules.rewards_batch(r, on)
+    # Shot 0 as an ordinary shot: the 1 first, the 9 drops -> win (WPA 2.5).
+    # Shot 1: a scratch (6.1) -> -1. Shot 2: the 5 hit first with the 4 lowest (6.2) -> -1.
+    np.testing.assert_array_equal(rewards, [1.0, -1.0, -1.0])
+    np.testing.assert_array_equal(continues, [False, False, False])
+    on[1, 1:] = False
+    with pytest.raises(InputError) as e:
+        rules.rewards_batch(r, on)
+    assert e.value.shot_id == 1

@@ -26,22 +26,19 @@ NEXT_SCALE = 400.0  # difficulty at which the next shot's ease is worth e^-1
 
 def score_outcomes(res, on_before, table):
     """[K] value of K simulated outcomes: 2 for a legal 9, 1 + ease of the next shot for
-    another legal pot, 0 otherwise (miss or foul)."""
+    another legal pot, 0 otherwise (miss or foul; ``rules.rewards_batch``)."""
     k = len(res)
-    verdicts = rules.judge_batch(res, np.repeat(on_before[None], k, 0))
-    score = np.zeros(k)
-    cont = [i for i, v in enumerate(verdicts) if v.continues]
-    for i, v in enumerate(verdicts):
-        if v.game_over and v.winner == "shooter":
-            score[i] = 2.0
-    if cont:
+    rewards, continues = rules.rewards_batch(res, np.repeat(on_before[None], k, 0))
+    score = np.where(rewards == 1.0, 2.0, 0.0)
+    cont = np.nonzero(continues)[0]
+    if len(cont):
         om = macros_batch(
             res.final_xy[cont], res.on_table[cont], table, kinds=("direct", "bank", "combo")
         )
         for i, o in zip(cont, om):
             d = min((m.difficulty for m in o), default=1e6)
             score[i] = 1.0 + np.exp(-d / NEXT_SCALE)
-    return score, verdicts
+    return score
 
 
 @register("greedy")
@@ -79,7 +76,7 @@ class GreedyAgent(Agent):
         bb = np.repeat(state.balls[None], k, 0)
         oo = np.repeat(state.on_table[None], k, 0)
         res = simulate_shots(bb, oo, acts, table=table, validate_input=False)
-        score, _ = score_outcomes(res, state.on_table, table)
+        score = score_outcomes(res, state.on_table, table)
         n_sim = k + self.swept
         best = int(np.argmax(score))
         if self.noise is not None and self.robust > 1 and score.max() > 0:
@@ -91,7 +88,7 @@ class GreedyAgent(Agent):
             r2 = simulate_shots(
                 bb[: len(rep)], oo[: len(rep)], noisy, table=table, validate_input=False
             )
-            s2, _ = score_outcomes(r2, state.on_table, table)
+            s2 = score_outcomes(r2, state.on_table, table)
             mean = s2.reshape(len(top), self.robust).mean(1)
             best = int(top[np.argmax(mean)])
             n_sim += len(rep)

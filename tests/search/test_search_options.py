@@ -118,6 +118,31 @@ def test_robust_across_macros_can_change_the_macro():
     assert np.max(across.tree.child_value[across.robust_children]) > 0.5
 
 
+class _BatchTwoRoutesGame(TwoRoutesGame):
+    """TwoRoutesGame that replays candidates of both routes in one simulate_noisy_batch."""
+
+    def __init__(self):
+        super().__init__()
+        self.batch_rows = []
+
+    def simulate_noisy_batch(self, state, macros, micros, seed):
+        self.batch_rows.append(len(micros))
+        x = micros[:, 0] + EXEC_SD * np.random.default_rng(seed).standard_normal(len(micros))
+        reward = np.array([self._route(m, x[i : i + 1])[0] for i, m in enumerate(macros)])
+        return [("end", float(v)) for v in x], reward, np.ones(len(x), bool)
+
+
+def test_robust_across_macros_in_one_noisy_batch_call():
+    ev = CountingEvaluator(means={"cliff": [0.75], "safe": [0.5]})
+    config = SearchConfig(robust=200, robust_candidates=8, robust_across_macros=True)
+    game = _BatchTwoRoutesGame()
+    across = plan(game, ev, "s0", config, rng=2)
+    # Both routes' candidates (9) in ONE call, and the same choice as one call per route.
+    assert game.noisy_rows == [] and game.batch_rows == [9 * 200]
+    assert across.stats.noisy_simulate_calls == 1
+    assert across.macro == "safe" and across.value == pytest.approx(0.5, abs=0.05)
+
+
 def test_robust_needs_a_noisy_game():
     with pytest.raises(TypeError, match="simulate_noisy"):
         plan(SequenceGame([0.0] * 10), CountingEvaluator(), "s0", SearchConfig(robust=8), rng=0)

@@ -94,6 +94,47 @@ def test_one_simulate_call_per_macro_in_each_batch():
     assert rows == 32 * d.stats.batches
 
 
+class _BatchHashGame(MicroHashGame):
+    """MicroHashGame that can also play a mixed-macro batch in one call."""
+
+    def __init__(self, num_macros=3):
+        super().__init__(num_macros)
+        self.batch_calls = []
+
+    def simulate_batch(self, state, macros, micros):
+        self.batch_calls.append(len(micros))
+        shift = 3.0 * np.asarray(macros, dtype=float)
+        reward = np.tanh(np.sin(7.0 * micros[:, 0] + shift) + np.cos(5.0 * micros[:, 1]))
+        nxt = [(m, tuple(u)) for m, u in zip(macros, micros)]
+        return nxt, reward, np.ones(len(micros), dtype=bool)
+
+
+@pytest.mark.parametrize("k", [1, 7, 32])
+def test_simulate_batch_is_one_call_per_batch_and_changes_no_decision(k):
+    config = SearchConfig(batch_size=k, max_steps=40)
+    per_macro = plan(MicroHashGame(3), CountingEvaluator(dim=2), "s0", config, rng=3)
+    game = _BatchHashGame(3)
+    batched = plan(game, CountingEvaluator(dim=2), "s0", config, rng=3)
+    assert game.calls == []  # simulate itself is never called
+    assert game.batch_calls == [k] * batched.stats.batches
+    assert batched.stats.simulate_calls == batched.stats.batches
+    assert batched.num_trials == per_macro.num_trials
+    np.testing.assert_array_equal(batched.trials.micro, per_macro.trials.micro)
+    np.testing.assert_array_equal(batched.trials.value, per_macro.trials.value)
+    assert batched.macro_index == per_macro.macro_index
+    np.testing.assert_array_equal(batched.micro, per_macro.micro)
+
+
+def test_simulate_batch_output_is_checked():
+    class Short(_BatchHashGame):
+        def simulate_batch(self, state, macros, micros):
+            nxt, r, t = super().simulate_batch(state, macros, micros)
+            return nxt[:-1], r[:-1], t[:-1]
+
+    with pytest.raises(ValueError, match="simulate_batch"):
+        plan(Short(3), CountingEvaluator(dim=2), "s0", SearchConfig(batch_size=4), rng=0)
+
+
 class _ContinuationGame:
     """Macro 0 ends the game (reward 0.3); macro 1 does not (reward 0.1, state 'mid');
     macro 2 reaches a non-terminal state without macros (reward 0.2, state 'dead')."""
