@@ -16,6 +16,7 @@ player -- tactical play", 2006), times a penalty per rail; lower is easier.
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 
 import numpy as np
@@ -146,12 +147,6 @@ def _rails(table: Table, R: float):
     return [(0, R), (0, table.w - R), (1, R), (1, table.l - R)]
 
 
-def _mirror(p, axis, value):
-    q = p.copy()
-    q[..., axis] = 2 * value - q[..., axis]
-    return q
-
-
 def _bank_point(a, t, axis, value, e):
     """Where a ball from ``a`` must meet the rail line (axis, value) to rebound to ``t``.
 
@@ -168,15 +163,6 @@ def _bank_point(a, t, axis, value, e):
     p[..., other] = a[..., other] + (t[..., other] - a[..., other]) * frac
     p[~valid] = np.nan
     return p
-
-
-def _hit_line(a, b, axis, value):
-    """Point where segment a->b crosses the line (axis, value); NaN if it does not."""
-    da = a[..., axis] - value
-    db = b[..., axis] - value
-    t = da / np.where(da - db == 0, np.nan, da - db)
-    t = np.where((t > 0) & (t < 1), t, np.nan)
-    return a + t[..., None] * (b - a)
 
 
 def _on_rail(p, axis, table, R):
@@ -197,16 +183,32 @@ def macros_batch(
     R: float = DEFAULT.ball.R,
     kinds=("direct", "bank", "kick", "combo"),
     max_per_state: int | None = None,
+    backend: str = "auto",
 ):
     """Omega(s) for S states: a list (per state) of Macro lists, easiest first.
 
     balls [S, 10, 2], on_table [S, 10]. Every state with a ball on gets at least one macro.
     Candidates of a kind are laid along one axis K (pockets x rails, pockets x partner balls)
     so each kind costs a handful of numpy calls whatever the number of states.
+
+    ``backend``: "numpy" (this function's own code, the reference), "kernel" (the same tests
+    for every candidate in one Taichi launch, ``aim_kernel``; some 20x faster per state) or
+    "auto": the kernel where Taichi already runs in f64 in this process (a process that
+    simulates shots), numpy elsewhere (a learner need not start Taichi for Omega). Both give
+    the same macros (tests/test_aiming.py).
     """
     table = table or make_table("9ft")
     balls = np.asarray(balls, dtype=np.float64)
     on = np.asarray(on_table, dtype=bool)
+    if backend not in ("auto", "numpy", "kernel"):
+        raise ValueError(f"backend must be auto, numpy or kernel, not {backend!r}")
+    if backend == "auto":
+        from . import runtime
+
+        now = runtime.current()
+        backend = "kernel" if now["arch"] is not None and now["fp"] == "f64" else "numpy"
+    if backend == "kernel":
+        return _macros_kernel(balls, on, table, R, kinds, max_per_state)
     S = balls.shape[0]
     tgt_ball = lowest_ball(on)
     has = tgt_ball >= 0
@@ -352,27 +354,125 @@ def macros_batch(
     return out
 
 
+_KERNEL_KINDS = ("direct", "bank", "kick", "combo")  # aim_kernel's candidate blocks
+
+
+def _macros_kernel(balls, on, table, R, kinds, max_per_state):
+    """``macros_batch`` through ``aim_kernel.omega_kernel``: same candidates, same order, and
+    (cut, distances and difficulty computed here from the kernel's path points with the same
+    numpy functions) the same numbers to the bit."""
+    from . import aim_kernel as K
+    from . import runtime
+
+    runtime.init()
+    S = balls.shape[0]
+    tb = lowest_ball(on)
+    lin, jaw, pk = table.kernel_arrays()
+    env = np.concatenate(
+        [
+            [R, table.w, table.l, BANK_E, MAX_CUT_DEG],
+            [k in kinds for k in _KERNEL_KINDS],
+            [len(lin), len(jaw)],
+            lin.ravel(),
+            jaw.ravel(),
+            pk.ravel(),
+        ]
+    ).astype(np.float64)
+    out_k = np.zeros((max(S, 1), K.N_CAND, K.O_SIZE))
+    if S:
+        inp = np.concatenate([balls.reshape(S, 20), on, tb[:, None]], axis=1).astype(np.float64)
+        K.omega_kernel(np.ascontiguousarray(inp), env, out_k)
+    ok = out_k[:S, :, K.O_OK] > 0.5
+    path = out_k[:S, :, K.O_PATH :].reshape(S, K.N_CAND, K.N_PATH, 2)
+    # Feasible candidates in state-major, candidate order (the numpy code's append order).
+    si, ci = np.nonzero(ok)
+    pts = path[si, ci]  # [n, 6, 2]
+    kind_of, pocket, via, npts = (a[ci] for a in _KERNEL_CANDIDATES)
+    v = [pts[:, i + 1] - pts[:, i] for i in range(K.N_PATH - 1)]  # segment vectors
+    norm = [np.linalg.norm(x, axis=-1) for x in v]
+    tol = _tolerance(table, R)[pocket]
+    direct, bank, kick, combo = (kind_of == k for k in range(4))
+    # Which segments carry the aim and the object ball's path, kind by kind (see macros_batch).
+    cut = np.where(kick, _cut(v[1], v[3]), _cut(v[0], v[2]))
+    d_cue = np.where(kick, norm[0] + norm[1], norm[0])
+    d_obj = np.select(
+        [direct, bank, kick], [norm[2], norm[2] + norm[3], norm[3]], norm[2] + norm[4]
+    )
+    worst = np.where(combo, np.maximum(cut, _cut(v[2], v[4])), cut)
+    penalty = np.select([bank, kick, combo], [BANK_PENALTY, KICK_PENALTY, COMBO_PENALTY], 1.0)
+    diff = _difficulty(d_cue, d_obj, worst, tol)
+    diff = np.where(direct, diff, penalty * diff)
+    phi = _angle(v[0])
+    # Easiest first within each state; lexsort is stable, so ties keep candidate order.
+    order = np.lexsort((diff, si))
+    si = si[order]
+    start = np.searchsorted(si, np.arange(S + 1))
+    cols = [a[order].tolist() for a in (kind_of, pocket, via, npts, phi, cut, d_cue, d_obj, diff)]
+    pts = pts[order]
+    out = [[] for _ in range(S)]
+    for s in np.nonzero(tb >= 0)[0].tolist():
+        lo, hi = int(start[s]), int(start[s + 1])
+        if lo == hi:
+            out[s] = safe_macros(balls[s], on[s], int(tb[s]), table, R)
+            out[s].sort(key=lambda m: m.difficulty)
+        if max_per_state:
+            hi = min(hi, lo + max_per_state)
+        kd, pw, vw, nw, ph, cu, dc, do, df = cols
+        out[s] += [
+            Macro(
+                _KERNEL_KINDS[kd[i]],
+                pw[i],
+                ph[i],
+                cu[i],
+                dc[i],
+                do[i],
+                df[i],
+                pts[i, : nw[i]].copy(),
+                int(tb[s]),
+                vw[i],
+            )
+            for i in range(lo, hi)
+        ]
+        if max_per_state:
+            out[s] = out[s][:max_per_state]
+    return out
+
+
+def _kernel_candidates():
+    """Per aim_kernel candidate: kind index, pocket, combination partner (-1) and path length."""
+    c = np.arange(108)
+    kind_of = np.select([c < 6, c < 30, c < 54], [0, 1, 2], 3)
+    blk = c - np.array([0, 6, 30, 54])[kind_of]
+    via = np.where(kind_of == 3, blk // 6 + 1, -1)
+    return kind_of, blk % 6, via, np.array([4, 5, 5, 6])[kind_of]
+
+
+_KERNEL_CANDIDATES = _kernel_candidates()
+
+
 def safe_macros(balls, on, target, table, R):
     """A full hit and two half-ball hits on the ball on, and one-rail kicks at its centre."""
     C, O = balls[0], balls[target]
-    d = O - C
-    dist = np.hypot(*d)
-    base = np.degrees(np.arctan2(d[1], d[0]))
-    res = []
+    cx, cy, ox, oy = float(C[0]), float(C[1]), float(O[0]), float(O[1])
+    dist = math.hypot(ox - cx, oy - cy)
+    base = math.degrees(math.atan2(oy - cy, ox - cx))
     skip = np.zeros((1, 1, 10), bool)
     skip[0, 0, [0, target]] = True
-    half = np.degrees(np.arcsin(min(R / max(dist, 2 * R), 1.0)))
-    for off in (0.0, half, -half):
-        phi = base + off
-        ok = _balls_clear(
+    # The straight line to the ball on is the same for all three hits: test it once.
+    ok = bool(
+        _balls_clear(
             C[None, None], O[None, None], balls[None], on[None], skip, R, np.ones((1, 1), bool)
         )[0, 0]
+    )
+    half = math.degrees(math.asin(min(R / max(dist, 2 * R), 1.0)))
+    res = []
+    for off in (0.0, half, -half):
         if ok or off == 0.0:
             res.append(
                 Macro(
                     "safe",
                     -1,
-                    phi % 360,
+                    (base + off) % 360,
                     abs(off),
                     dist,
                     0.0,
@@ -382,22 +482,30 @@ def safe_macros(balls, on, target, table, R):
                 )
             )
     for axis, value in _rails(table, R):
-        Om = _mirror(O, axis, value)
-        K = _hit_line(C, Om, axis, value)
-        if np.isfinite(K).all():
-            res.append(
-                Macro(
-                    "safe",
-                    -1,
-                    float(_angle(Om - C)),
-                    0.0,
-                    float(np.hypot(*(Om - C))),
-                    0.0,
-                    SAFE_DIFFICULTY * 3,
-                    np.array([C, K, O]),
-                    target,
-                )
+        # Aim at the ball on's mirror image in the rail line; the cue ball meets the line
+        # where the straight path to the image crosses it (strictly between the two).
+        mx, my = (2 * value - ox, oy) if axis == 0 else (ox, 2 * value - oy)
+        da = (cx, cy)[axis] - value
+        db = (mx, my)[axis] - value
+        if da == db:
+            continue
+        t = da / (da - db)
+        if not 0 < t < 1:
+            continue
+        k = np.array([cx + t * (mx - cx), cy + t * (my - cy)])
+        res.append(
+            Macro(
+                "safe",
+                -1,
+                math.degrees(math.atan2(my - cy, mx - cx)) % 360.0,
+                0.0,
+                math.hypot(mx - cx, my - cy),
+                0.0,
+                SAFE_DIFFICULTY * 3,
+                np.array([C, k, O]),
+                target,
             )
+        )
     return res
 
 

@@ -93,3 +93,47 @@ def test_direct_macros_pot_the_ball_on_in_the_simulator(capsys):
     with capsys.disabled():
         print(f"\ndirect macros potted at natural speed: {rate:.1%} of {len(rows)}")
     assert rate > 0.8
+
+
+def _signature(om):
+    return [[(m.kind, m.pocket, m.target, m.via) for m in o] for o in om]
+
+
+@pytest.mark.parametrize("kinds", [("direct", "bank", "kick", "combo"), ("direct", "combo")])
+def test_the_kernel_gives_the_numpy_macros(kinds):
+    # Random layouts with 1..9 object balls and some states with no ball on: the same macros,
+    # in the same order, with the same aim, geometry and difficulty to the bit (a search must
+    # not depend on which backend a process used), from both backends.
+    rng = np.random.default_rng(21)
+    s = 600
+    b = random_layouts(s, rng)
+    on = rng.random((s, 10)) < 0.6
+    on[:, 0] = True
+    on[:5, 1:] = False  # nothing to shoot at: no macro
+    ref = macros_batch(b, on, T, kinds=kinds, max_per_state=8, backend="numpy")
+    ker = macros_batch(b, on, T, kinds=kinds, max_per_state=8, backend="kernel")
+    assert _signature(ker) == _signature(ref)
+    pairs = [(m, n) for o, p in zip(ker, ref) for m, n in zip(o, p)]
+    got = {m.kind for m, _ in pairs}
+    assert got == set(kinds) | {"safe"}  # every kind asked for occurs, and the fallback
+    for m, n in pairs:
+        assert (m.phi, m.cut, m.d_cue, m.d_obj, m.difficulty) == (
+            n.phi,
+            n.cut,
+            n.d_cue,
+            n.d_obj,
+            n.difficulty,
+        )
+        np.testing.assert_array_equal(m.path, n.path)
+    assert all(o == [] for o in ker[:5])
+    # Without a cap the lists are the same too (the kernel keeps every feasible candidate).
+    full = macros_batch(b[:50], on[:50], T, kinds=kinds, backend="kernel")
+    assert _signature(full) == _signature(
+        macros_batch(b[:50], on[:50], T, kinds=kinds, backend="numpy")
+    )
+
+
+def test_backend_is_checked():
+    b, on = _state(cue=(0.5, 0.5), b1=(0.6, 1.5))
+    with pytest.raises(ValueError, match="backend"):
+        macros(b, on, T, backend="gpu")
