@@ -201,11 +201,12 @@ def plan(
             # Never simulate beyond the cap: these rows could only be discarded.
             k = min(k, config.max_trials - rule.l)
         stats.batches += 1
-        macro_index = select_batch(tree.node_values(ROOT), tree.node_visits(ROOT), config.alpha, k)
+        root_visits = tree.sub_visits[root_subs]
+        macro_index = select_batch(tree.sub_value[root_subs], root_visits, config.alpha, k)
         noise = root_rng.standard_normal((k, space.dim)) * space.sigma
         if config.mean_first:
             # The first trial of a sub-node never tried before plays pi(s, A) itself.
-            rows = np.nonzero(tree.node_visits(ROOT)[macro_index] == 0)[0]
+            rows = np.nonzero(root_visits[macro_index] == 0)[0]
             first = np.unique(macro_index[rows], return_index=True)[1]
             noise[rows[first]] = 0.0
         micros = space.clip(policy[macro_index] + noise)
@@ -224,19 +225,11 @@ def plan(
         # Terminal rows have no continuation (their entry is already 0; kept explicit).
         values = outcome.rewards + config.gamma * np.where(outcome.terminal, 0.0, continuation)
 
-        for j in range(k):
-            child = tree.add_child(
-                int(root_subs[macro_index[j]]),
-                micros[j],
-                float(outcome.rewards[j]),
-                bool(outcome.terminal[j]),
-                float(values[j]),
-                outcome.next_states[j],
-                trial=rule.l + 1,
-            )
-            if second[j] is not None:
-                _attach_second_level(tree, child, outcome.next_states[j], second[j])
-            verdict = rule.update(values[j])
+        # The renewal rule takes the values in trial order and says how many rows are kept.
+        first_trial = rule.l + 1
+        kept = k
+        for j, q in enumerate(values.tolist()):
+            verdict = rule.update(q)
             if verdict is Verdict.STOP:
                 stopped_by = STOPPED_BY_RENEWAL
             elif config.max_trials is not None and rule.l >= config.max_trials:
@@ -245,7 +238,20 @@ def plan(
                 # Trials j+1 .. k-1 were simulated but come after the stop: the paper would
                 # never have made them, so they are dropped.
                 stats.discarded_trials += k - 1 - j
+                kept = j + 1
                 break
+        children = tree.add_children(
+            root_subs[macro_index[:kept]],
+            micros[:kept],
+            outcome.rewards[:kept],
+            outcome.terminal[:kept],
+            values[:kept],
+            outcome.next_states[:kept],
+            np.arange(first_trial, first_trial + kept),
+        )
+        for j in range(kept):
+            if second[j] is not None:
+                _attach_second_level(tree, int(children[j]), outcome.next_states[j], second[j])
 
     return _decide(
         game, evaluator, state, macros, tree, rule, stopped_by, config, robust_rng, stats
@@ -282,9 +288,10 @@ def _q(
         values = np.asarray(values, dtype=np.float64)
         if values.shape != (len(macros),):
             raise ValueError(f"evaluator.q returned shape {values.shape}, want ({len(macros)},)")
-        if not np.all(np.isfinite(values)):
-            raise ValueError("evaluator.q returned non-finite values")
         checked.append(values)
+    # One finiteness test for the whole batch (a test per state cost more than the loop).
+    if checked and not np.isfinite(np.concatenate(checked)).all():
+        raise ValueError("evaluator.q returned non-finite values")
     return checked
 
 
@@ -313,7 +320,7 @@ def _check_outcome(result: Any, k: int, what: str) -> _Outcome:
             f"game.{what} on {k} micros returned {len(next_states)} states, rewards "
             f"{rewards.shape} and terminal {terminal.shape}"
         )
-    if not np.all(np.isfinite(rewards)):
+    if not np.isfinite(rewards).all():
         raise ValueError(f"game.{what} returned non-finite rewards")
     return _Outcome(next_states, rewards, terminal)
 
@@ -368,8 +375,9 @@ def _evaluate_next(
     priors: List[Optional[np.ndarray]] = [None] * k
     best = np.zeros(k)
     live = []
+    terminal = outcome.terminal.tolist()
     for j in range(k):
-        if outcome.terminal[j]:
+        if terminal[j]:
             continue
         options = list(game.macros(outcome.next_states[j]))
         if options:

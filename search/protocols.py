@@ -71,7 +71,8 @@ class MicroSpace:
 
     def clip(self, micros: np.ndarray) -> np.ndarray:
         """Clip micros ``[..., d]`` into ``[low, high]`` (returns a new array)."""
-        return np.clip(micros, self.low, self.high)
+        # np.minimum / np.maximum: np.clip's dispatch costs more than the clipping here.
+        return np.minimum(np.maximum(micros, self.low), self.high)
 
 
 @runtime_checkable

@@ -72,11 +72,11 @@ def select_batch(values: np.ndarray, visits: np.ndarray, alpha: float, k: int) -
     # Plain Python on the few macros of a node: numpy's per-call overhead dominated the
     # planner's time at K = 64. Same arithmetic as ``ucb_scores`` (IEEE doubles, correctly
     # rounded sqrt), same first-maximum tie-break.
-    vals = [float(v) for v in np.asarray(values, dtype=np.float64)]
-    vis = [int(n) for n in np.asarray(visits)]
+    vals = np.asarray(values, dtype=np.float64).tolist()
+    vis = np.asarray(visits, dtype=np.int64).tolist()
     total = float(sum(vis))
     beta = 1.0 - alpha
-    chosen = np.empty(k, dtype=np.int64)
+    chosen = [0] * k
     for i in range(k):
         best, best_score = 0, -math.inf
         for a, (q, n) in enumerate(zip(vals, vis)):
@@ -88,4 +88,4 @@ def select_batch(values: np.ndarray, visits: np.ndarray, alpha: float, k: int) -
         chosen[i] = best
         vis[best] += 1
         total += 1.0
-    return chosen
+    return np.array(chosen, dtype=np.int64)

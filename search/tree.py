@@ -216,6 +216,64 @@ class Tree:
         self.sub_visits[sub] += 1
         return child
 
+    def add_children(
+        self,
+        subs: np.ndarray,
+        micros: np.ndarray,
+        rewards: np.ndarray,
+        terminal: np.ndarray,
+        values: np.ndarray,
+        next_states: Sequence[Any],
+        trials: np.ndarray,
+    ) -> np.ndarray:
+        """``add_child`` for ``B`` trials at once, in row order (the same tree as ``B`` calls).
+
+        subs int ``[B]``, micros ``[B, d]``, rewards / values float ``[B]``, terminal bool
+        ``[B]``, ``B`` next states, trials int ``[B]``. Returns the child ids ``[B]``.
+        """
+        subs = np.asarray(subs, dtype=np.int64)
+        b = len(subs)
+        if b == 1:  # the paper's K = 1: one row is cheaper through add_child
+            child = self.add_child(
+                int(subs[0]),
+                micros[0],
+                float(rewards[0]),
+                bool(terminal[0]),
+                float(values[0]),
+                next_states[0],
+                trial=int(trials[0]),
+            )
+            return np.array([child])
+        if b and (subs.min() < 0 or subs.max() >= self.num_subs):
+            raise IndexError(f"no sub-node {int(subs.max() if subs.max() >= 0 else subs.min())}")
+        first = self.num_children
+        self._reserve_children(first + b)
+        rows = slice(first, first + b)
+        self.child_sub[rows] = subs
+        self.child_micro[rows] = micros
+        self.child_reward[rows] = rewards
+        self.child_terminal[rows] = terminal
+        self.child_value[rows] = values
+        self.child_trial[rows] = trials
+        self.child_next_node[rows] = UNEXPANDED
+        self.child_next_state.extend(next_states)
+        self.num_children = first + b
+        # Sub-node values in row order on Python floats (max, first child replaces the prior).
+        vis, val, best = {}, {}, {}
+        for i, (sub, v) in enumerate(zip(subs.tolist(), np.asarray(values, float).tolist())):
+            if sub not in vis:
+                vis[sub] = int(self.sub_visits[sub])
+                val[sub] = float(self.sub_value[sub])
+                best[sub] = int(self.sub_best_child[sub])
+            if vis[sub] == 0 or v > val[sub]:
+                val[sub], best[sub] = v, first + i
+            vis[sub] += 1
+        for sub in vis:
+            self.sub_visits[sub] = vis[sub]
+            self.sub_value[sub] = val[sub]
+            self.sub_best_child[sub] = best[sub]
+        return np.arange(first, first + b)
+
     def shrink(self) -> "Tree":
         """Trim every array to its count (in place); returns ``self``."""
         for name, count in (

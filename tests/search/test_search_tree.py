@@ -75,3 +75,51 @@ def test_bad_evaluator_shapes_are_rejected():
         tree.add_node("s", ["a"], np.array([np.nan]), np.zeros((1, 2)))
     with pytest.raises(IndexError):
         tree.add_child(0, np.zeros(2), 0.0, True, 0.0, "x")
+
+
+def test_add_children_is_add_child_row_by_row():
+    # Batches of 1..40 rows with ties (values on a coarse grid), repeats of a sub-node within
+    # a batch and growth past the initial capacity: the same arrays as one call per row.
+    rng = np.random.default_rng(0)
+    one, many = Tree.empty(micro_dim=2), Tree.empty(micro_dim=2)
+    for t in (one, many):
+        _root(t)
+    trial = 1
+    for b in (1, 5, 40, 3, 17):
+        subs = rng.integers(0, 3, b)
+        micros = rng.normal(size=(b, 2))
+        values = rng.integers(-2, 3, b) / 2.0
+        terminal = rng.random(b) < 0.5
+        states = [f"s{trial + i}" for i in range(b)]
+        for i in range(b):
+            one.add_child(
+                int(subs[i]),
+                micros[i],
+                values[i],
+                bool(terminal[i]),
+                values[i],
+                states[i],
+                trial=trial + i,
+            )
+        ids = many.add_children(
+            subs, micros, values, terminal, values, states, np.arange(trial, trial + b)
+        )
+        assert ids.tolist() == list(range(many.num_children - b, many.num_children))
+        trial += b
+    one.shrink()
+    many.shrink()
+    for field in (
+        "sub_visits",
+        "sub_value",
+        "sub_best_child",
+        "child_sub",
+        "child_micro",
+        "child_value",
+        "child_terminal",
+        "child_trial",
+        "child_next_node",
+    ):
+        np.testing.assert_array_equal(getattr(one, field), getattr(many, field), err_msg=field)
+    assert one.child_next_state == many.child_next_state
+    with pytest.raises(IndexError):
+        many.add_children([7], np.zeros((1, 2)), [0.0], [True], [0.0], ["x"], [99])
