@@ -330,7 +330,7 @@ def build_parser() -> argparse.ArgumentParser:
         sp = sub.add_parser(
             name,
             help=help_,
-            description=help_,
+            description=help_.replace("%%", "%"),  # help is %-formatted, a description not
             epilog=UNITS,
             formatter_class=argparse.RawDescriptionHelpFormatter,
         )

@@ -176,3 +176,10 @@ def test_every_help_page_renders(capsys, cmd):
         main([*cmd, "--help"])
     assert e.value.code == 0
     assert "usage: ninepool" in capsys.readouterr().out
+
+
+def test_subcommand_descriptions_print_percent_signs_once(capsys):
+    with pytest.raises(SystemExit):
+        main(["eval", "--help"])
+    out = capsys.readouterr().out
+    assert "its 95% interval" in out and "%%" not in out
