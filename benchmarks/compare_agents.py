@@ -1,0 +1,131 @@
+"""Paired comparison of agents on the run-out protocol: the same games for every agent.
+
+Every agent plays games 0..N-1 of one seed (the same breaks, the same noise stream per game),
+so two agents can be compared game by game: the exact McNemar test counts the games only one
+of them ran out. With a few points between players at ~15% (fastfiz noise), 200 games give
+intervals wider than the gap; a paired test on 1,000 games can tell them apart.
+
+    python benchmarks/compare_agents.py --agents mcts greedy --noise fastfiz --games 1000
+    python benchmarks/compare_agents.py --agents mcts greedy:sweep=true --games 200
+
+An agent is a registered name, optionally with keyword overrides: ``greedy:sweep=true,top=8``.
+The first agent is compared with each of the others. Prints a table and writes JSON.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import math
+import time
+
+import numpy as np
+from bench_common import write_json
+
+
+def parse_agent(spec: str):
+    """``name`` or ``name:key=value,key=value`` (values parsed as JSON, else strings)."""
+    name, _, rest = spec.partition(":")
+    kw = {}
+    for item in filter(None, rest.split(",")):
+        key, eq, value = item.partition("=")
+        if not eq:
+            raise SystemExit(f"agent option {item!r} in {spec!r} must be key=value")
+        try:
+            kw[key] = json.loads(value)
+        except json.JSONDecodeError:
+            kw[key] = value
+    return name, kw
+
+
+def mcnemar(a, b):
+    """Exact two-sided McNemar test: (games only a ran out, only b, p-value)."""
+    a, b = np.asarray(a, bool), np.asarray(b, bool)
+    only_a, only_b = int((a & ~b).sum()), int((b & ~a).sum())
+    m, k = only_a + only_b, min(only_a, only_b)
+    p = min(1.0, 2 * sum(math.comb(m, i) for i in range(k + 1)) / 2**m) if m else 1.0
+    return only_a, only_b, p
+
+
+def main():
+    ap = argparse.ArgumentParser(
+        description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter
+    )
+    ap.add_argument("--agents", nargs="+", default=["mcts", "greedy"])
+    ap.add_argument("--games", type=int, default=1000)
+    ap.add_argument("--seed", type=int, default=7)
+    ap.add_argument("--noise", default="fastfiz", help="none, fastfiz, fastfiz*0.5")
+    ap.add_argument("--json")
+    args = ap.parse_args()
+    if len(args.agents) < 2 or args.games < 1:
+        raise SystemExit("give at least two agents and a positive number of games")
+
+    from tqdm import tqdm
+
+    from ninepool_ti import make_table
+    from ninepool_ti.agents import get_agent
+    from ninepool_ti.evaluate import play_run, wilson
+
+    table = make_table("9ft")
+    noise = None if args.noise == "none" else args.noise
+    rows = []
+    for spec in args.agents:
+        name, kw = parse_agent(spec)
+        if noise and name in ("mcts", "greedy"):
+            kw.setdefault("noise", noise)  # they replay candidates under the noise they face
+        agent = get_agent(name, **kw)
+        out, dts = [], []
+        t = time.perf_counter()
+        for g in tqdm(range(args.games), desc=spec, unit="game", leave=False):
+            r = play_run(agent, g, args.seed, noise, table)
+            out.append(bool(r.run_out))
+            dts += r.decision_s
+        k = int(sum(out))
+        rows.append(
+            dict(
+                agent=spec,
+                run_out_rate=k / args.games,
+                run_out_ci95=wilson(k, args.games),
+                mean_decision_ms=1e3 * float(np.mean(dts)) if dts else 0.0,
+                wall_s=time.perf_counter() - t,
+                run_out=out,
+            )
+        )
+    print(f"{args.games} games, seed {args.seed}, noise {args.noise}")
+    print(f"{'agent':<28} {'run-out':>8} {'95% CI':>16} {'ms/decision':>12}")
+    for r in rows:
+        lo, hi = r["run_out_ci95"]
+        print(
+            f"{r['agent']:<28} {r['run_out_rate']:>8.1%} {f'[{lo:.1%}, {hi:.1%}]':>16} "
+            f"{r['mean_decision_ms']:>12.0f}"
+        )
+    tests = []
+    for r in rows[1:]:
+        only_a, only_b, p = mcnemar(rows[0]["run_out"], r["run_out"])
+        tests.append(
+            dict(
+                first=rows[0]["agent"],
+                other=r["agent"],
+                only_first=only_a,
+                only_other=only_b,
+                p_value=p,
+            )
+        )
+        print(
+            f"{rows[0]['agent']} vs {r['agent']}: only the first ran out {only_a} games, only "
+            f"the other {only_b}; exact McNemar p = {p:.2g}"
+        )
+    write_json(
+        args.json,
+        {
+            "games": args.games,
+            "seed": args.seed,
+            "noise": args.noise,
+            "agents": rows,
+            "paired_tests": tests,
+        },
+    )
+
+
+if __name__ == "__main__":
+    main()
