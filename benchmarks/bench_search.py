@@ -1,9 +1,11 @@
 """Planner throughput on nine-ball: decisions/s and where a decision's time goes, by batch K.
 
 For each K in {1, 16, 64} the pure-search player (heuristic evaluator) decides on the same
-post-break positions. Time is split into physics (the simulate_shots kernel calls), game logic
-(Omega(s') and rules for the simulated outcomes), evaluator (q and policy) and the planner's
-own bookkeeping (the rest). Prints a table and writes JSON.
+post-break positions. Time is split into physics (the simulate_shots kernel calls), Omega(s')
+(aiming.macros_batch for the simulated outcomes: its kernel and host code), the rest of the
+game logic (rules, actions, next states), evaluator (q and policy) and the planner's own
+bookkeeping (the rest: search/). Also Omega(s) alone, numpy against kernel. Prints a table and
+writes JSON.
 
     python benchmarks/bench_search.py [--json out.json] [--positions 12]
 """
@@ -19,7 +21,7 @@ from bench_common import write_json
 
 class Clock:
     def __init__(self):
-        self.t = {"physics": 0.0, "game": 0.0, "evaluator": 0.0}
+        self.t = {"physics": 0.0, "omega": 0.0, "game": 0.0, "evaluator": 0.0}
 
     def wrap(self, obj, name, key):
         f = getattr(obj, name)
@@ -80,6 +82,16 @@ def main():
                 _clock.t["physics"] += time.perf_counter() - t
 
         adapter.simulate_shots = sim
+        real_om = adapter.macros_batch
+
+        def om(*a, _f=real_om, _clock=clock, **kw):
+            t = time.perf_counter()
+            try:
+                return _f(*a, **kw)
+            finally:
+                _clock.t["omega"] += time.perf_counter() - t
+
+        adapter.macros_batch = om
         ev = HeuristicEvaluator()
         clock.wrap(ev, "q", "evaluator")
         clock.wrap(ev, "policy", "evaluator")
@@ -94,8 +106,10 @@ def main():
             trials += d.num_trials
         total = time.perf_counter() - t0
         adapter.simulate_shots = real_sim
+        adapter.macros_batch = real_om
         phys = clock.t["physics"]
-        game_logic = clock.t["game"] - phys
+        omega = clock.t["omega"]
+        game_logic = clock.t["game"] - phys - omega
         evalr = clock.t["evaluator"]
         planner = total - clock.t["game"] - evalr
         rows.append(
@@ -105,33 +119,40 @@ def main():
                 trials_per_decision=trials / len(states),
                 ms_per_decision=total / len(states) * 1e3,
                 share_physics=phys / total,
+                share_omega=omega / total,
                 share_game_logic=game_logic / total,
                 share_evaluator=evalr / total,
                 share_planner=planner / total,
             )
         )
-    # Omega(s) alone, batched over states (the aiming layer).
+    # Omega(s) alone, batched over states (the aiming layer), by backend.
     from ninepool_ti.aiming import macros_batch
     from ninepool_ti.layouts import random_layouts
 
     lay = random_layouts(256, np.random.default_rng(0), table)
     on = np.ones((256, 10), bool)
     aim = {}
-    for s in (1, 64, 256):
-        t = time.perf_counter()
-        reps = max(1, 256 // s)
-        for _ in range(reps):
-            macros_batch(lay[:s], on[:s], table)
-        aim[s] = s * reps / (time.perf_counter() - t)
-    print("Omega(s) states/s by batch: " + ", ".join(f"S={s}: {v:,.0f}" for s, v in aim.items()))
+    for backend in ("numpy", "kernel"):
+        aim[backend] = {}
+        for s in (1, 16, 64, 256):
+            t = time.perf_counter()
+            reps = max(2, 512 // s)
+            for _ in range(reps):
+                macros_batch(lay[:s], on[:s], table, max_per_state=8, backend=backend)
+            aim[backend][s] = s * reps / (time.perf_counter() - t)
+    print("Omega(s) states/s by batch S (max 8 macros a state):")
+    print(f"{'S':>5} {'numpy':>9} {'kernel':>9} {'ratio':>6}")
+    for s in aim["numpy"]:
+        a, b = aim["numpy"][s], aim["kernel"][s]
+        print(f"{s:>5} {a:>9,.0f} {b:>9,.0f} {b / a:>5.1f}x")
     print(
-        f"{'K':>3} {'dec/s':>7} {'trials':>7} {'ms/dec':>8} {'physics':>8} {'game':>6} "
-        f"{'eval':>6} {'planner':>8}"
+        f"{'K':>3} {'dec/s':>7} {'trials':>7} {'ms/dec':>8} {'physics':>8} {'omega':>6} "
+        f"{'rules+':>6} {'eval':>6} {'planner':>8}"
     )
     for r in rows:
         print(
             f"{r['K']:>3} {r['decisions_per_s']:>7.2f} {r['trials_per_decision']:>7.0f} "
-            f"{r['ms_per_decision']:>8.0f} {r['share_physics']:>8.1%} "
+            f"{r['ms_per_decision']:>8.0f} {r['share_physics']:>8.1%} {r['share_omega']:>6.1%} "
             f"{r['share_game_logic']:>6.1%} {r['share_evaluator']:>6.1%} "
             f"{r['share_planner']:>8.1%}"
         )
