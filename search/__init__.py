@@ -15,12 +15,13 @@ from search.planner import (
     Trials,
     plan,
 )
-from search.protocols import Evaluator, MacroGame, MicroSpace, NoisyMacroGame
+from search.protocols import BatchMacroGame, Evaluator, MacroGame, MicroSpace, NoisyMacroGame
 from search.renewal import RenewalRule, Verdict, anytime_margin, ttest_margin
 from search.select import select_batch, select_macro, ucb_scores
 from search.tree import NO_CHILD, NO_PARENT, NOT_A_TRIAL, ROOT, UNEXPANDED, Tree
 
 __all__ = [
+    "BatchMacroGame",
     "Decision",
     "Evaluator",
     "MacroGame",

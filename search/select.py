@@ -76,15 +76,19 @@ def select_batch(values: np.ndarray, visits: np.ndarray, alpha: float, k: int) -
     vis = np.asarray(visits, dtype=np.int64).tolist()
     total = float(sum(vis))
     beta = 1.0 - alpha
+    aq = [alpha * q for q in vals]
+    sqrt = math.sqrt
+    macros = range(len(vals))
     chosen = [0] * k
     for i in range(k):
-        best, best_score = 0, -math.inf
-        for a, (q, n) in enumerate(zip(vals, vis)):
-            score = UNVISITED_SCORE if n == 0 else alpha * q + beta * math.sqrt(total / n)
-            if score > best_score:
-                best, best_score = a, score
-                if n == 0:
-                    break  # the first unvisited sub-node wins outright
+        if 0 in vis:
+            best = vis.index(0)  # the first unvisited sub-node wins outright
+        else:
+            best, best_score = 0, -math.inf
+            for a in macros:
+                score = aq[a] + beta * sqrt(total / vis[a])
+                if score > best_score:
+                    best, best_score = a, score
         chosen[i] = best
         vis[best] += 1
         total += 1.0

@@ -8,7 +8,7 @@ from ninepool_ti import make_table, rules
 from ninepool_ti.adapter import NineBall
 from ninepool_ti.agents.mcts import HeuristicEvaluator
 from ninepool_ti.evaluate import random_break
-from search import SearchConfig, plan
+from search import BatchMacroGame, NoisyMacroGame, SearchConfig, plan
 
 T = make_table("9ft")
 
@@ -51,6 +51,7 @@ def _same(a, b):
 
 def test_a_mixed_batch_is_the_per_macro_calls_row_by_row(state):
     game = NineBall(T)
+    assert isinstance(game, BatchMacroGame) and isinstance(game, NoisyMacroGame)
     om = game.macros(state)[:3]
     micros = _micros(30, 0)
     owner = np.arange(30) % 3
