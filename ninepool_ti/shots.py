@@ -225,35 +225,30 @@ def simulate_shots(
     bt = np.zeros((n_alloc, L.NB, 2), fp)
     pt = np.zeros((n_alloc, L.NPAIRS), fp)
     o_i = np.zeros((n_alloc, L.NB, 4), np.int32)
-    o_t = np.zeros((n_alloc, L.NB), fp)
-    o_s = np.zeros((n_alloc, 4), np.int32)
-    o_f = np.zeros((n_alloc, 2), fp)
+    o_s = np.zeros((n_alloc, L.S_SIZE), np.int32)
+    o_f = np.zeros((n_alloc, L.F_SIZE), fp)
     tr_t = np.zeros((tn, m), fp)
     tr_s = np.zeros((tn, m, L.NB, 8), fp)
     tr_e = np.zeros((tn, m, 3), np.int32)
-    tr_n = np.zeros(n_alloc, np.int32)
-    lin, jaw, pk = (a.astype(fp) for a in table.kernel_arrays())
+    lin, jaw, pk = table.kernel_arrays()
+    env = np.concatenate(
+        [params.pack(), [len(lin), len(jaw)], lin.ravel(), jaw.ravel(), pk.ravel()]
+    ).astype(fp)
     if n > 0:
+        inp = np.concatenate([balls.reshape(n, 2 * L.NB), on_table, actions], axis=1).astype(fp)
         simulate_kernel(
-            balls.astype(fp),
-            on_table.astype(np.int32),
-            actions.astype(fp),
-            params.pack().astype(fp),
-            lin,
-            jaw,
-            pk,
+            inp,
+            env,
             bs,
             bi,
             bt,
             pt,
             o_i,
-            o_t,
             o_s,
             o_f,
             tr_t,
             tr_s,
             tr_e,
-            tr_n,
             int(trace),
         )
     s = slice(0, n)
@@ -263,8 +258,8 @@ def simulate_shots(
             times=tr_t[s].astype(np.float64),
             states=tr_s[s].astype(np.float64),
             events=tr_e[s],
-            length=np.minimum(tr_n[s], m),
-            overflow=tr_n[s] > m,
+            length=np.minimum(o_s[s, L.S_TRACED], m),
+            overflow=o_s[s, L.S_TRACED] > m,
         )
     state = o_i[s, :, 0].astype(np.int8)
     return ShotResults(
@@ -272,14 +267,14 @@ def simulate_shots(
         final_state=state,
         on_table=state != L.POCKETED,
         pocket=o_i[s, :, 1].astype(np.int8),
-        pocket_time=o_t[s].astype(np.float64),
+        pocket_time=o_f[s, : L.NB].astype(np.float64),
         first_hit=o_s[s, 1].astype(np.int8),
-        first_hit_time=o_f[s, 1].astype(np.float64),
+        first_hit_time=o_f[s, L.F_FIRST_HIT].astype(np.float64),
         cushion_hits=o_i[s, :, 2],
         rail_after_contact=o_i[s, :, 3],
         n_events=o_s[s, 0],
         n_ball_ball=o_s[s, 3],
-        t_total=o_f[s, 0].astype(np.float64),
+        t_total=o_f[s, L.F_TOTAL].astype(np.float64),
         truncated=o_s[s, 2].astype(bool),
         actions=actions,
         trace=tr,

@@ -27,6 +27,34 @@ def translating(st):
 
 
 @ti.func
+def n_lin(env: ti.template()):
+    return ti.cast(env[L.E_NLIN], ti.i32)
+
+
+@ti.func
+def n_jaw(env: ti.template()):
+    return ti.cast(env[L.E_NJAW], ti.i32)
+
+
+@ti.func
+def lin_at(env: ti.template(), q, c):
+    """Coordinate c (x1, y1, x2, y2) of cushion nose q."""
+    return env[L.E_TABLE + 4 * q + c]
+
+
+@ti.func
+def jaw_at(env: ti.template(), q, c):
+    """Coordinate c (x, y, r) of jaw q."""
+    return env[L.E_TABLE + 4 * n_lin(env) + 3 * q + c]
+
+
+@ti.func
+def pocket_at(env: ti.template(), q, c):
+    """Coordinate c (x, y, r) of pocket q."""
+    return env[L.E_TABLE + 4 * n_lin(env) + 3 * n_jaw(env) + 3 * q + c]
+
+
+@ti.func
 def scan_ball(
     bs: ti.template(),
     bi: ti.template(),
@@ -36,11 +64,9 @@ def scan_ball(
     i,
     t,
     prm: ti.template(),
-    lin: ti.template(),
-    jaw: ti.template(),
-    pk: ti.template(),
 ):
-    """Refresh ball i's cached transition, environment and pair times at time t."""
+    """Refresh ball i's cached transition, environment and pair times at time t. ``prm`` is
+    the kernel's ``env`` vector: parameters, then the table (layout.E_*)."""
     R = prm[L.P_R]
     st = bi[n, i, 0]
     bt[n, i, 0] = L.INF
@@ -62,9 +88,9 @@ def scan_ball(
         best = L.INF
         # Straight cushion noses: the distance to the nose line is a quadratic in time.
         if translating(st):
-            for k in range(lin.shape[0]):
-                p1 = ti.Vector([lin[k, 0], lin[k, 1]])
-                d = ti.Vector([lin[k, 2], lin[k, 3]]) - p1
+            for k in range(n_lin(prm)):
+                p1 = ti.Vector([lin_at(prm, k, 0), lin_at(prm, k, 1)])
+                d = ti.Vector([lin_at(prm, k, 2), lin_at(prm, k, 3)]) - p1
                 ln = d.norm()
                 th = d / ln
                 nh = ti.Vector([-th[1], th[0]])
@@ -90,8 +116,8 @@ def scan_ball(
                         bi[n, i, 2] = L.ENV_LINEAR
                         bi[n, i, 3] = k
         # Balls, jaws and pockets: one quartic call site for all of them (compile time).
-        nj = jaw.shape[0]
-        for k in range(L.NB + nj + pk.shape[0]):
+        nj = n_jaw(prm)
+        for k in range(L.NB + nj + 6):
             use = 0
             A = ti.Vector([0.0, 0.0])
             B = ti.Vector([0.0, 0.0])
@@ -125,12 +151,12 @@ def scan_ball(
                 B = vi
                 if k < L.NB + nj:
                     q = k - L.NB
-                    C = ri - ti.Vector([jaw[q, 0], jaw[q, 1]])
-                    D = R + jaw[q, 2]
+                    C = ri - ti.Vector([jaw_at(prm, q, 0), jaw_at(prm, q, 1)])
+                    D = R + jaw_at(prm, q, 2)
                 else:
                     q = k - L.NB - nj
-                    C = ri - ti.Vector([pk[q, 0], pk[q, 1]])
-                    D = pk[q, 2]
+                    C = ri - ti.Vector([pocket_at(prm, q, 0), pocket_at(prm, q, 1)])
+                    D = pocket_at(prm, q, 2)
             if use > 0:
                 tau = first_contact(A, B, C, D, ti.min(T, 1.0e6))
                 if use == 1:

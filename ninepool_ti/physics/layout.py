@@ -17,6 +17,19 @@ P_CUE_M, P_END_M, P_SQUIRT, P_TA, P_TB, P_TC = range(9, 15)
 P_BB_MODEL, P_CU_MODEL, P_OMEGA_RATIO, P_SIN_TC, P_MAX_EVENTS = range(15, 20)
 P_SIZE = 24
 
+# The kernel's environment vector ``env``: the parameters above (so prm[P_*] indexing holds),
+# then the number of cushion noses and of jaws, then the table: noses (x1, y1, x2, y2), jaws
+# (x, y, r), the 6 pockets (x, y, r). One array, not four: each ndarray argument costs about
+# 27 us a launch, which is most of a small batch's time (docs/physics.md).
+E_NLIN, E_NJAW, E_TABLE = P_SIZE, P_SIZE + 1, P_SIZE + 2
+# The kernel's input rows ``inp`` [N, I_SIZE]: ball centres (x0, y0, x1, ...), on-table flags
+# (1.0 / 0.0), the action (V0, phi, theta, a, b).
+I_XY, I_ON, I_ACT, I_SIZE = 0, 2 * NB, 3 * NB, 3 * NB + 5
+# Output columns: o_f [N, F_SIZE] f64 (the time each ball dropped, then these two), and the
+# trace count in o_s [N, S_SIZE] i32 (after events, first hit, truncated, ball-ball count).
+F_TOTAL, F_FIRST_HIT, F_SIZE = NB, NB + 1, NB + 2
+S_TRACED, S_SIZE = 4, 5
+
 # Event kinds (trace and bookkeeping).
 EV_NONE = 0
 EV_TRANSITION = 1  # sliding->rolling, rolling->spinning/stationary, spinning->stationary

@@ -10,7 +10,7 @@ batch or thread count.
 import taichi as ti
 
 from . import layout as L
-from .events import pair_index, scan_ball
+from .events import jaw_at, lin_at, pair_index, scan_ball
 from .motion import evolve
 from .resolve import ball_ball, classify, cushion, strike
 
@@ -22,14 +22,14 @@ def _record(
     tr_t: ti.template(),
     tr_s: ti.template(),
     tr_e: ti.template(),
-    tr_n: ti.template(),
+    o_s: ti.template(),
     n,
     t,
     kind,
     i,
     j,
 ):
-    k = tr_n[n]
+    k = o_s[n, L.S_TRACED]
     if k < tr_t.shape[1]:
         tr_t[n, k] = t
         tr_e[n, k, 0] = kind
@@ -39,75 +39,69 @@ def _record(
             for c in ti.static(range(7)):
                 tr_s[n, k, b, c] = bs[n, b, c]
             tr_s[n, k, b, 7] = bi[n, b, 0] * 1.0
-    tr_n[n] = k + 1
+    o_s[n, L.S_TRACED] = k + 1
 
 
 @ti.kernel
 def simulate_kernel(
-    balls: ti.types.ndarray(),  # [N, 10, 2] initial centres
-    on_table: ti.types.ndarray(),  # [N, 10] i32, 1 = on the table
-    actions: ti.types.ndarray(),  # [N, 5] (V0, phi, theta, a, b)
-    prm: ti.types.ndarray(),  # [P_SIZE] physics parameters (layout.py)
-    lin: ti.types.ndarray(),  # [n_lin, 4] cushion noses
-    jaw: ti.types.ndarray(),  # [n_jaw, 3] jaw circles
-    pk: ti.types.ndarray(),  # [6, 3] pocket circles
+    inp: ti.types.ndarray(),  # [N, I_SIZE] centres, on-table flags, action (layout.I_*)
+    prm: ti.types.ndarray(),  # env: physics parameters, then the table (layout.E_*)
     bs: ti.types.ndarray(),  # [N, 10, 8] work: x, y, vx, vy, wx, wy, wz, -
     bi: ti.types.ndarray(),  # [N, 10, 4] i32 work: state, rescan flag, env kind, env id
     bt: ti.types.ndarray(),  # [N, 10, 2] work: transition time, environment event time
     pt: ti.types.ndarray(),  # [N, 45] work: pair contact times
     o_i: ti.types.ndarray(),  # [N, 10, 4] i32 out: state, pocket, cushion hits, hits after contact
-    o_t: ti.types.ndarray(),  # [N, 10] out: time pocketed (or -1)
-    o_s: ti.types.ndarray(),  # [N, 4] i32 out: events, first ball hit, truncated, ball-ball count
-    o_f: ti.types.ndarray(),  # [N, 2] out: total time, first-hit time
+    o_s: ti.types.ndarray(),  # [N, 5] i32 out: events, first ball hit, truncated, ball-ball
+    #                             count, trace events recorded (may exceed M: overflow)
+    o_f: ti.types.ndarray(),  # [N, 12] out: time each ball dropped (or -1), total, first hit
     tr_t: ti.types.ndarray(),  # [N, M] trace: event times
     tr_s: ti.types.ndarray(),  # [N, M, 10, 8] trace: ball states after each event
     tr_e: ti.types.ndarray(),  # [N, M, 3] i32 trace: event kind, ball, other
-    tr_n: ti.types.ndarray(),  # [N] i32 trace: events recorded (may exceed M: overflow)
     trace: ti.i32,
 ):
-    for n in range(balls.shape[0]):
+    for n in range(inp.shape[0]):
         max_events = ti.cast(prm[L.P_MAX_EVENTS], ti.i32)
         for b in range(L.NB):
-            bs[n, b, 0] = balls[n, b, 0]
-            bs[n, b, 1] = balls[n, b, 1]
+            bs[n, b, 0] = inp[n, L.I_XY + 2 * b]
+            bs[n, b, 1] = inp[n, L.I_XY + 2 * b + 1]
             for c in range(2, 8):
                 bs[n, b, c] = 0.0
-            bi[n, b, 0] = L.STATIONARY if on_table[n, b] != 0 else L.POCKETED
+            bi[n, b, 0] = L.STATIONARY if inp[n, L.I_ON + b] > 0.5 else L.POCKETED
             bi[n, b, 1] = 1
             o_i[n, b, 1] = -1
             o_i[n, b, 2] = 0
             o_i[n, b, 3] = 0
-            o_t[n, b] = -1.0
+            o_f[n, b] = -1.0
         for p in range(L.NPAIRS):
             pt[n, p] = L.INF
         o_s[n, 0] = 0
         o_s[n, 1] = -1
         o_s[n, 2] = 0
         o_s[n, 3] = 0
-        o_f[n, 0] = 0.0
-        o_f[n, 1] = -1.0
-        tr_n[n] = 0
+        o_f[n, L.F_TOTAL] = 0.0
+        o_f[n, L.F_FIRST_HIT] = -1.0
+        o_s[n, L.S_TRACED] = 0
         t = 0.0
-        if on_table[n, 0] != 0:
+        if inp[n, L.I_ON] > 0.5:
             strike(
                 bs,
                 n,
-                actions[n, 0],
-                actions[n, 1],
-                actions[n, 2],
-                actions[n, 3],
-                actions[n, 4],
+                inp[n, L.I_ACT],
+                inp[n, L.I_ACT + 1],
+                inp[n, L.I_ACT + 2],
+                inp[n, L.I_ACT + 3],
+                inp[n, L.I_ACT + 4],
                 prm,
             )
             classify(bs, bi, n, 0, prm)
         if trace != 0:
-            _record(bs, bi, tr_t, tr_s, tr_e, tr_n, n, 0.0, L.EV_STRIKE, 0, -1)
+            _record(bs, bi, tr_t, tr_s, tr_e, o_s, n, 0.0, L.EV_STRIKE, 0, -1)
         events = 0
         contact = 0  # the cue ball has touched an object ball
         while True:
             for b in range(L.NB):
                 if bi[n, b, 1] == 1:
-                    scan_ball(bs, bi, bt, pt, n, b, t, prm, lin, jaw, pk)
+                    scan_ball(bs, bi, bt, pt, n, b, t, prm)
             for b in range(L.NB):
                 bi[n, b, 1] = 0
             # Earliest cached event.
@@ -154,7 +148,7 @@ def simulate_kernel(
                 if ei == 0 and contact == 0:
                     contact = 1
                     o_s[n, 1] = ej
-                    o_f[n, 1] = t
+                    o_f[n, L.F_FIRST_HIT] = t
                 ball_ball(bs, n, ei, ej, prm)
                 classify(bs, bi, n, ei, prm)
                 classify(bs, bi, n, ej, prm)
@@ -165,7 +159,7 @@ def simulate_kernel(
                 q = bi[n, ei, 3]
                 bi[n, ei, 0] = L.POCKETED
                 o_i[n, ei, 1] = q
-                o_t[n, ei] = t
+                o_f[n, ei] = t
                 for c in ti.static(range(2, 7)):
                     bs[n, ei, c] = 0.0
                 bi[n, ei, 1] = 1
@@ -173,15 +167,16 @@ def simulate_kernel(
                 q = bi[n, ei, 3]
                 nx, ny = 0.0, 0.0
                 if kind == L.EV_LINEAR_CUSHION:
-                    dx = lin[q, 2] - lin[q, 0]
-                    dy = lin[q, 3] - lin[q, 1]
+                    x1, y1 = lin_at(prm, q, 0), lin_at(prm, q, 1)
+                    dx = lin_at(prm, q, 2) - x1
+                    dy = lin_at(prm, q, 3) - y1
                     ln = ti.sqrt(dx * dx + dy * dy)
                     nx, ny = -dy / ln, dx / ln
-                    if nx * (bs[n, ei, 0] - lin[q, 0]) + ny * (bs[n, ei, 1] - lin[q, 1]) < 0.0:
+                    if nx * (bs[n, ei, 0] - x1) + ny * (bs[n, ei, 1] - y1) < 0.0:
                         nx, ny = -nx, -ny
                 else:
-                    dx = bs[n, ei, 0] - jaw[q, 0]
-                    dy = bs[n, ei, 1] - jaw[q, 1]
+                    dx = bs[n, ei, 0] - jaw_at(prm, q, 0)
+                    dy = bs[n, ei, 1] - jaw_at(prm, q, 1)
                     ln = ti.sqrt(dx * dx + dy * dy)
                     nx, ny = dx / ln, dy / ln
                 cushion(bs, n, ei, nx, ny, prm)
@@ -191,8 +186,8 @@ def simulate_kernel(
                 if contact == 1:
                     o_i[n, ei, 3] += 1
             if trace != 0:
-                _record(bs, bi, tr_t, tr_s, tr_e, tr_n, n, t, kind, ei, ej)
+                _record(bs, bi, tr_t, tr_s, tr_e, o_s, n, t, kind, ei, ej)
         o_s[n, 0] = events
-        o_f[n, 0] = t
+        o_f[n, L.F_TOTAL] = t
         for b in range(L.NB):
             o_i[n, b, 0] = bi[n, b, 0]
