@@ -387,22 +387,20 @@ def _macros_kernel(balls, on, table, R, kinds, max_per_state):
     # Feasible candidates in state-major, candidate order (the numpy code's append order).
     si, ci = np.nonzero(ok)
     pts = path[si, ci]  # [n, 6, 2]
-    kind_of, pocket, via, npts = (a[ci] for a in _KERNEL_CANDIDATES)
-    v = [pts[:, i + 1] - pts[:, i] for i in range(K.N_PATH - 1)]  # segment vectors
-    norm = [np.linalg.norm(x, axis=-1) for x in v]
-    tol = _tolerance(table, R)[pocket]
-    direct, bank, kick, combo = (kind_of == k for k in range(4))
-    # Which segments carry the aim and the object ball's path, kind by kind (see macros_batch).
-    cut = np.where(kick, _cut(v[1], v[3]), _cut(v[0], v[2]))
-    d_cue = np.where(kick, norm[0] + norm[1], norm[0])
-    d_obj = np.select(
-        [direct, bank, kick], [norm[2], norm[2] + norm[3], norm[3]], norm[2] + norm[4]
-    )
-    worst = np.where(combo, np.maximum(cut, _cut(v[2], v[4])), cut)
-    penalty = np.select([bank, kick, combo], [BANK_PENALTY, KICK_PENALTY, COMBO_PENALTY], 1.0)
-    diff = _difficulty(d_cue, d_obj, worst, tol)
-    diff = np.where(direct, diff, penalty * diff)
-    phi = _angle(v[0])
+    kind_of, pocket, via, npts, aim, obj, far, pen = (a[ci] for a in _KERNEL_CANDIDATES)
+    v = pts[:, 1:] - pts[:, :-1]  # [n, 5, 2] segment vectors
+    norm = np.linalg.norm(v, axis=-1)  # [n, 5]
+    r = np.arange(len(ci))
+    # Per kind (see macros_batch), the cut is between the cue ball's last leg (segment aim)
+    # and the object ball's first (segment obj); a combination also cuts the partner
+    # (segments 2 and 4) and is rated by the worse cut. d_obj is segment obj plus, for banks
+    # and combinations, segment far (x + 0.0 is x, so the sums match numpy's to the bit).
+    cut = _cut(v[r, aim], v[r, obj])
+    worst = np.where(kind_of == 3, np.maximum(cut, _cut(v[:, 2], v[:, 4])), cut)
+    d_cue = norm[:, 0] + np.where(kind_of == 2, norm[:, 1], 0.0)
+    d_obj = norm[r, obj] + np.where(far >= 0, norm[r, far], 0.0)
+    diff = pen * _difficulty(d_cue, d_obj, worst, _tolerance(table, R)[pocket])
+    phi = _angle(v[:, 0])
     # Easiest first within each state; lexsort is stable, so ties keep candidate order.
     order = np.lexsort((diff, si))
     si = si[order]
@@ -439,12 +437,19 @@ def _macros_kernel(balls, on, table, R, kinds, max_per_state):
 
 
 def _kernel_candidates():
-    """Per aim_kernel candidate: kind index, pocket, combination partner (-1) and path length."""
+    """Per aim_kernel candidate: kind index, pocket, combination partner (-1), path length,
+    and the segments and penalty its difficulty is computed from."""
     c = np.arange(108)
     kind_of = np.select([c < 6, c < 30, c < 54], [0, 1, 2], 3)
     blk = c - np.array([0, 6, 30, 54])[kind_of]
     via = np.where(kind_of == 3, blk // 6 + 1, -1)
-    return kind_of, blk % 6, via, np.array([4, 5, 5, 6])[kind_of]
+    # Segments (path point i -> i + 1) of the cue ball's last leg, the object ball's first,
+    # the object ball's second (-1: none), and the difficulty penalty, by kind.
+    aim = np.array([0, 0, 1, 0])[kind_of]
+    obj = np.array([2, 2, 3, 2])[kind_of]
+    far = np.array([-1, 3, -1, 4])[kind_of]
+    pen = np.array([1.0, BANK_PENALTY, KICK_PENALTY, COMBO_PENALTY])[kind_of]
+    return kind_of, blk % 6, via, np.array([4, 5, 5, 6])[kind_of], aim, obj, far, pen
 
 
 _KERNEL_CANDIDATES = _kernel_candidates()
