@@ -182,6 +182,7 @@ def plan(
     if config.robust > 0 and not callable(getattr(game, "simulate_noisy", None)):
         raise TypeError("config.robust > 0 needs a game with simulate_noisy (NoisyMacroGame)")
     root_rng, second_rng, robust_rng = _streams(rng)
+    root_noise = _NormalStream(root_rng, game.micro_space.dim)
     stats = SearchStats()
 
     macros = list(game.macros(state))
@@ -203,7 +204,7 @@ def plan(
         stats.batches += 1
         root_visits = tree.sub_visits[root_subs]
         macro_index = select_batch(tree.sub_value[root_subs], root_visits, config.alpha, k)
-        noise = root_rng.standard_normal((k, space.dim)) * space.sigma
+        noise = root_noise.take(k) * space.sigma
         if config.mean_first:
             # The first trial of a sub-node never tried before plays pi(s, A) itself.
             rows = np.nonzero(root_visits[macro_index] == 0)[0]
@@ -259,6 +260,31 @@ def plan(
 
 
 # --- helpers ------------------------------------------------------------------------------
+
+
+class _NormalStream:
+    """Standard normal rows ``[k, d]`` from ``rng``, drawn in blocks.
+
+    numpy's generators give the same normals however the draws are chunked, so a block of
+    256 rows served ``k`` at a time is exactly the sequence of ``k``-row draws, without a
+    generator call per batch (the paper's K = 1 makes one per trial).
+    """
+
+    def __init__(self, rng: np.random.Generator, dim: int, block: int = 256):
+        self.rng, self.dim, self.block = rng, dim, block
+        self.buf = np.empty((0, dim))
+        self.pos = 0
+
+    def take(self, k: int) -> np.ndarray:
+        if self.pos + k > len(self.buf):
+            rest = self.buf[self.pos :]
+            self.buf = np.concatenate(
+                [rest, self.rng.standard_normal((max(self.block, k), self.dim))]
+            )
+            self.pos = 0
+        out = self.buf[self.pos : self.pos + k]
+        self.pos += k
+        return out
 
 
 def _streams(rng: RngLike) -> Tuple[np.random.Generator, ...]:

@@ -274,3 +274,13 @@ def test_bad_game_or_evaluator_output_is_reported():
     bad_pi = CountingEvaluator(dim=2)
     with pytest.raises(ValueError, match="policy"):
         plan(SequenceGame(SCRIPT), bad_pi, "s0", rng=0)
+
+
+def test_the_noise_stream_is_the_generators_own_sequence_however_chunked():
+    from search.planner import _NormalStream
+
+    stream = _NormalStream(np.random.default_rng(9), 5, block=16)
+    chunks = [stream.take(k) for k in (1, 3, 16, 40, 1, 7)]
+    np.testing.assert_array_equal(
+        np.concatenate(chunks), np.random.default_rng(9).standard_normal((68, 5))
+    )
