@@ -21,8 +21,11 @@ def init(arch: str | None = None, fp: str | None = None, threads: int | None = N
     """Initialise Taichi once per process and return the arch actually in use ("cpu"/"cuda").
 
     Later calls return the arch already chosen; asking for a different one then is an error,
-    because Taichi cannot be re-initialised safely while kernels are cached.
+    because Taichi cannot be re-initialised safely while kernels are cached. (A later call
+    without arguments returns at once: every kernel call makes one.)
     """
+    if _STATE["arch"] is not None and arch is None and fp is None and threads is None:
+        return _STATE["arch"]
     want = (arch or os.environ.get("NINEPOOL_ARCH") or "auto").lower()
     want_fp = (fp or os.environ.get("NINEPOOL_FP") or "f64").lower()
     if want not in ("auto", "cpu", "cuda"):

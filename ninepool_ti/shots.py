@@ -167,6 +167,25 @@ def validate(
         )
 
 
+_ENV_CACHE: dict = {}
+
+
+def _kernel_env(table: Table, params: PhysicsParams, fp) -> np.ndarray:
+    """The kernel's ``env`` vector (layout.E_*) for a table and parameters (both frozen), built
+    once per pair: a single shot spends more time launching than simulating."""
+    key = (id(table), id(params), fp)
+    hit = _ENV_CACHE.get(key)
+    if hit is None or hit[0] is not table or hit[1] is not params:
+        lin, jaw, pk = table.kernel_arrays()
+        env = np.concatenate(
+            [params.pack(), [len(lin), len(jaw)], lin.ravel(), jaw.ravel(), pk.ravel()]
+        ).astype(fp)
+        if len(_ENV_CACHE) > 64:
+            _ENV_CACHE.clear()
+        hit = _ENV_CACHE[key] = (table, params, env)
+    return hit[2]
+
+
 def simulate_shots(
     balls,
     on_table,
@@ -230,10 +249,7 @@ def simulate_shots(
     tr_t = np.zeros((tn, m), fp)
     tr_s = np.zeros((tn, m, L.NB, 8), fp)
     tr_e = np.zeros((tn, m, 3), np.int32)
-    lin, jaw, pk = table.kernel_arrays()
-    env = np.concatenate(
-        [params.pack(), [len(lin), len(jaw)], lin.ravel(), jaw.ravel(), pk.ravel()]
-    ).astype(fp)
+    env = _kernel_env(table, params, fp)
     if n > 0:
         inp = np.concatenate([balls.reshape(n, 2 * L.NB), on_table, actions], axis=1).astype(fp)
         simulate_kernel(
