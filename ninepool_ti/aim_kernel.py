@@ -25,6 +25,11 @@ import math
 import taichi as ti
 
 N_CAND = 108
+# Cut limits are tested here with this slack (degrees) and again, exactly, on the host with
+# numpy's arccos: Taichi's acos may differ from numpy's in the last bit, and a cut that close
+# to a limit must fall on the side numpy puts it.
+CUT_SLACK = 1e-6
+
 N_PATH = 6  # most points in a candidate's path (a combination)
 # Kind codes of the candidate blocks (index into aiming.KINDS).
 DIRECT, BANK, KICK, COMBO = 0, 1, 2, 3
@@ -32,9 +37,11 @@ DIRECT, BANK, KICK, COMBO = 0, 1, 2, 3
 # few us of work per state), so the kernel takes three packed arrays.
 # inp [S, I_SIZE]: ball centres (x0, y0, x1, y1, ...), on-table flags, the ball on (-1: none).
 I_BALLS, I_ON, I_TARGET, I_SIZE = 0, 20, 30, 31
-# env: constants, wanted kinds (1/0 for direct, bank, kick, combo), cushion counts, then the
-# table: n_lin noses (x1, y1, x2, y2), n_jaw jaw circles (x, y, r), 6 pockets (x, y, r).
-E_R, E_W, E_L, E_BANK_E, E_MAX_CUT, E_KINDS, E_NLIN, E_NJAW, E_DATA = 0, 1, 2, 3, 4, 5, 9, 10, 11
+# env: constants, cut limits, wanted kinds (1/0 for direct, bank, kick, combo), cushion
+# counts, then the table: n_lin noses (x1, y1, x2, y2), n_jaw jaws (x, y, r), 6 pockets.
+E_R, E_W, E_L, E_BANK_E = 0, 1, 2, 3
+E_CUT = 4  # 4 cut limits (deg): direct and bank, kick, combination first and second cut
+E_KINDS, E_NLIN, E_NJAW, E_DATA = 8, 12, 13, 14
 # out [S, 108, O_SIZE]: feasible (1/0), then the path points x0, y0 .. x5, y5.
 O_OK, O_PATH, O_SIZE = 0, 1, 13
 
@@ -133,7 +140,7 @@ def omega_kernel(
         w = env[E_W]
         l = env[E_L]
         e = env[E_BANK_E]
-        max_cut = env[E_MAX_CUT]
+        max_cut = env[E_CUT]
         pko = E_DATA + 4 * ti.cast(env[E_NLIN], ti.i32) + 3 * ti.cast(env[E_NJAW], ti.i32)
         tb = ti.cast(inp[s, I_TARGET], ti.i32)
         kind = DIRECT
@@ -170,7 +177,7 @@ def omega_kernel(
         cut = 0.0
         if kind == DIRECT:
             cut = _cut(G - C, P - O)
-            good = good and cut < max_cut
+            good = good and cut < max_cut + CUT_SLACK
             q1, q2, q3 = G, O, P
             b0b, b1a, b1b = G, O, P
             nb = 2
@@ -180,7 +187,7 @@ def omega_kernel(
             B, on_rail = _bank_point(O, P, axis, value, e, w, l)
             Gm = O - 2.0 * R * _unit(B - O)
             cut = _cut(Gm - C, B - O)
-            good = good and cut < max_cut and on_rail
+            good = good and cut < max_cut + CUT_SLACK and on_rail
             q1, q2, q3, q4 = Gm, O, B, P
             npts = 5
             b0b, b1a, b1b, b2a, b2b = Gm, O, B, B, P
@@ -188,7 +195,7 @@ def omega_kernel(
         elif kind == KICK:
             K, on_rail = _bank_point(C, G, axis, value, e, w, l)
             cut = _cut(G - K, P - O)  # as the cue ball arrives from the rail
-            good = good and cut < max_cut - 10.0 and on_rail
+            good = good and cut < env[E_CUT + 1] + CUT_SLACK and on_rail
             q1, q2, q3, q4 = K, G, O, P
             npts = 5
             b0b, b1a, b1b, b2a, b2b = K, K, G, O, P
@@ -200,7 +207,13 @@ def omega_kernel(
             GA = O - 2.0 * R * _unit(GX - O)  # ghost for the cue ball
             cut = _cut(GA - C, GX - O)
             cut2 = _cut(GX - O, P - X)
-            good = good and inp[s, I_ON + x] > 0.5 and tb != x and cut < 60.0 and cut2 < 45.0
+            good = (
+                good
+                and inp[s, I_ON + x] > 0.5
+                and tb != x
+                and cut < env[E_CUT + 2] + CUT_SLACK
+                and cut2 < env[E_CUT + 3] + CUT_SLACK
+            )
             q1, q2, q3, q4, q5 = GA, O, GX, X, P
             npts = 6
             b0b, b1a, b1b, b2a, b2b = GA, O, GX, X, P

@@ -25,7 +25,9 @@ from .params import DEFAULT
 from .table import Table, make_table
 
 KINDS = ("direct", "bank", "kick", "combo", "safe", "sweep")  # sweep: ninepool_ti.escape
-MAX_CUT_DEG = 80.0
+MAX_CUT_DEG = 80.0  # direct shots and banks
+KICK_MAX_CUT_DEG = 70.0
+COMBO_MAX_CUTS_DEG = (60.0, 45.0)  # a combination's cut on the ball on, and on the partner
 BANK_PENALTY = 3.0
 KICK_PENALTY = 4.0
 COMBO_PENALTY = 4.0
@@ -192,21 +194,24 @@ def macros_batch(
     so each kind costs a handful of numpy calls whatever the number of states.
 
     ``backend``: "numpy" (this function's own code, the reference), "kernel" (the same tests
-    for every candidate in one Taichi launch, ``aim_kernel``; some 20x faster per state) or
-    "auto": the kernel where Taichi already runs in f64 in this process (a process that
-    simulates shots), numpy elsewhere (a learner need not start Taichi for Omega). Both give
-    the same macros (tests/test_aiming.py).
+    for every candidate in one Taichi launch, ``aim_kernel``; 2-4x the states/s) or "auto":
+    the kernel where Taichi already runs on the CPU in f64 in this process (a process that
+    simulates shots), numpy elsewhere (a learner need not start Taichi for Omega; on CUDA,
+    where the bit-equality below has not been checked, fused multiply-adds could break it).
+    On the CPU both give the same macros to the bit (tests/test_aiming.py).
     """
     table = table or make_table("9ft")
     balls = np.asarray(balls, dtype=np.float64)
     on = np.asarray(on_table, dtype=bool)
     if backend not in ("auto", "numpy", "kernel"):
         raise ValueError(f"backend must be auto, numpy or kernel, not {backend!r}")
+    if max_per_state is not None and max_per_state < 0:
+        raise ValueError(f"max_per_state must be >= 0 or None, got {max_per_state}")
     if backend == "auto":
         from . import runtime
 
         now = runtime.current()
-        backend = "kernel" if now["arch"] is not None and now["fp"] == "f64" else "numpy"
+        backend = "kernel" if now["arch"] == "cpu" and now["fp"] == "f64" else "numpy"
     if backend == "kernel":
         return _macros_kernel(balls, on, table, R, kinds, max_per_state)
     S = balls.shape[0]
@@ -298,7 +303,7 @@ def macros_batch(
         cutk = _cut(G24 - Ks, P24 - O24)  # cut angle as the cue ball arrives from the rail
         dck = np.linalg.norm(Ks - C24, axis=-1) + np.linalg.norm(G24 - Ks, axis=-1)
         do24 = rep(d_obj[..., None])[..., 0]
-        ok = has[:, None] & (cutk < MAX_CUT_DEG - 10) & on_rail
+        ok = has[:, None] & (cutk < KICK_MAX_CUT_DEG) & on_rail
         ok = _balls_clear(C24, Ks, balls, on, skip24, R, ok)
         ok = _balls_clear(Ks, G24, balls, on, skip24, R, ok)
         ok = _balls_clear(O24, P24, balls, on, skip24, R, ok)
@@ -320,7 +325,7 @@ def macros_batch(
         cut2 = _cut(GX - O54, P54 - X)
         dca = np.linalg.norm(GA - C54, axis=-1)
         dx = np.linalg.norm(P54 - X, axis=-1)
-        ok = okx & (cut1 < 60) & (cut2 < 45)
+        ok = okx & (cut1 < COMBO_MAX_CUTS_DEG[0]) & (cut2 < COMBO_MAX_CUTS_DEG[1])
         skipx = np.zeros((S, 54, 10), bool)
         skipx[:, np.arange(54), xs] = True
         skip54 = skip_for(54)
@@ -370,7 +375,7 @@ def _macros_kernel(balls, on, table, R, kinds, max_per_state):
     lin, jaw, pk = table.kernel_arrays()
     env = np.concatenate(
         [
-            [R, table.w, table.l, BANK_E, MAX_CUT_DEG],
+            [R, table.w, table.l, BANK_E, MAX_CUT_DEG, KICK_MAX_CUT_DEG, *COMBO_MAX_CUTS_DEG],
             [k in kinds for k in _KERNEL_KINDS],
             [len(lin), len(jaw)],
             lin.ravel(),
@@ -396,7 +401,18 @@ def _macros_kernel(balls, on, table, R, kinds, max_per_state):
     # (segments 2 and 4) and is rated by the worse cut. d_obj is segment obj plus, for banks
     # and combinations, segment far (x + 0.0 is x, so the sums match numpy's to the bit).
     cut = _cut(v[r, aim], v[r, obj])
-    worst = np.where(kind_of == 3, np.maximum(cut, _cut(v[:, 2], v[:, 4])), cut)
+    cut2 = _cut(v[:, 2], v[:, 4])  # a combination's partner cut (unused for other kinds)
+    worst = np.where(kind_of == 3, np.maximum(cut, cut2), cut)
+    # The kernel tested the cut limits with a little slack; the exact test is numpy's.
+    limit = np.array([MAX_CUT_DEG, MAX_CUT_DEG, KICK_MAX_CUT_DEG, COMBO_MAX_CUTS_DEG[0]])
+    keep = (cut < limit[kind_of]) & ((kind_of != 3) | (cut2 < COMBO_MAX_CUTS_DEG[1]))
+    if not keep.all():
+        si, ci, pts, kind_of, pocket, via, npts = (
+            a[keep] for a in (si, ci, pts, kind_of, pocket, via, npts)
+        )
+        v, norm, r = v[keep], norm[keep], np.arange(int(keep.sum()))
+        aim, obj, far, pen = aim[keep], obj[keep], far[keep], pen[keep]
+        cut, worst = cut[keep], worst[keep]
     d_cue = norm[:, 0] + np.where(kind_of == 2, norm[:, 1], 0.0)
     d_obj = norm[r, obj] + np.where(far >= 0, norm[r, far], 0.0)
     diff = pen * _difficulty(d_cue, d_obj, worst, _tolerance(table, R)[pocket])

@@ -137,3 +137,33 @@ def test_backend_is_checked():
     b, on = _state(cue=(0.5, 0.5), b1=(0.6, 1.5))
     with pytest.raises(ValueError, match="backend"):
         macros(b, on, T, backend="gpu")
+
+
+def test_the_kernel_puts_cuts_at_the_limit_where_numpy_does():
+    # A straight shot whose cut angle steps across the 80-degree limit by ~1e-12 degrees: the
+    # kernel (which tests the limit with slack, then numpy's cut exactly) and numpy must agree
+    # on every one, though Taichi's acos may round differently.
+    P = T.pockets[5, :2]
+    O = np.array([0.9, 2.0])
+    u = (P - O) / np.linalg.norm(P - O)
+    G = O - 2 * R * u
+    rows = []
+    for k in range(-40, 41):
+        th = np.radians(80.0 + k * 1e-12)
+        d = np.array([u[0] * np.cos(th) - u[1] * np.sin(th), u[0] * np.sin(th) + u[1] * np.cos(th)])
+        b, on = _state(cue=G - 0.3 * d, b1=O)
+        rows.append((b, on))
+    b = np.stack([r[0] for r in rows])
+    on = np.stack([r[1] for r in rows])
+    ref = macros_batch(b, on, T, kinds=("direct",), backend="numpy")
+    ker = macros_batch(b, on, T, kinds=("direct",), backend="kernel")
+    assert _signature(ker) == _signature(ref)
+    has_rt = [any(m.kind == "direct" and m.pocket == 5 for m in o) for o in ref]
+    assert any(has_rt) and not all(has_rt)  # the sweep really crosses the limit
+
+
+def test_max_per_state_is_checked():
+    b, on = _state(cue=(0.5, 0.5), b1=(0.6, 1.5))
+    for backend in ("numpy", "kernel"):
+        with pytest.raises(ValueError, match="max_per_state"):
+            macros(b, on, T, max_per_state=-1, backend=backend)
