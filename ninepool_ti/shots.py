@@ -171,8 +171,9 @@ _ENV_CACHE: dict = {}
 
 
 def _kernel_env(table: Table, params: PhysicsParams, fp) -> np.ndarray:
-    """The kernel's ``env`` vector (layout.E_*) for a table and parameters (both frozen), built
-    once per pair: a single shot spends more time launching than simulating."""
+    """The kernel's ``env`` vector (layout.E_*) for a table and parameters, built once per
+    pair: a single shot spends more time launching than simulating. Both are frozen
+    dataclasses; changing their numpy arrays in place would not be seen (make a new one)."""
     key = (id(table), id(params), fp)
     hit = _ENV_CACHE.get(key)
     if hit is None or hit[0] is not table or hit[1] is not params:

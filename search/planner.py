@@ -562,6 +562,7 @@ def _decide(
                     config,
                     robust_rng,
                     stats,
+                    per_row=True,
                 )
             else:
                 # One simulate_noisy call per macro among the candidates (ascending index).
@@ -615,11 +616,12 @@ def _robust_values(
     config: SearchConfig,
     rng: np.random.Generator,
     stats: SearchStats,
+    per_row: bool = False,
 ) -> np.ndarray:
     """Mean value of each candidate micro ``[C, d]`` over ``M = config.robust`` noisy replays.
 
-    ``macro`` is the candidates' one macro, or a list of ``C`` macros (one per candidate) for
-    a game with ``simulate_noisy_batch``.
+    ``macro`` is the candidates' one macro, or with ``per_row`` a sequence of ``C`` macros
+    (one per candidate) for a game with ``simulate_noisy_batch``.
 
     One ``simulate_noisy`` call on the ``C * M`` rows (each candidate repeated ``M`` times,
     the game drawing independent noise per row from one seed) and one ``evaluator.q`` call
@@ -630,7 +632,7 @@ def _robust_values(
     rows = np.repeat(candidates, draws, axis=0)
     seed = int(rng.integers(0, 2**_SEED_BITS))
     stats.noisy_simulate_calls += 1
-    if isinstance(macro, list):  # one macro per candidate: game.simulate_noisy_batch
+    if per_row:  # one macro per candidate: game.simulate_noisy_batch
         per_row = [m for m in macro for _ in range(draws)]
         result = game.simulate_noisy_batch(state, per_row, rows, seed)
         outcome = _check_outcome(result, len(rows), "simulate_noisy_batch")

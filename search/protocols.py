@@ -115,8 +115,10 @@ class BatchMacroGame(MacroGame, Protocol):
     Optional. When a game has ``simulate_batch`` the search simulates each batch of ``K``
     trials in ONE call instead of one ``simulate`` call per distinct macro; a game whose
     simulation is a kernel launch (nine-ball: one ``simulate_shots`` call) pays its launch and
-    bookkeeping cost once per batch. It must give the same outcomes as ``simulate`` row by
-    row (the tests of ``search`` check that a plan does not depend on which one is used).
+    bookkeeping cost once per batch. A deterministic game must give the same outcomes as
+    ``simulate`` row by row, so that a plan does not depend on which one the search used (the
+    tests check this). A game whose ``simulate`` is itself noisy may draw that noise per batch
+    rather than per macro group: the outcomes are then other, equally valid, samples.
     """
 
     def simulate_batch(

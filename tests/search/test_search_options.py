@@ -143,6 +143,28 @@ def test_robust_across_macros_in_one_noisy_batch_call():
     assert across.macro == "safe" and across.value == pytest.approx(0.5, abs=0.05)
 
 
+class _ListMacrosGame(TwoRoutesGame):
+    """TwoRoutesGame whose macros are lists (macros are opaque to the search)."""
+
+    def macros(self, state):
+        return (["cliff"], ["safe"])
+
+    def _route(self, macro, x):
+        return super()._route(macro[0], x)
+
+
+def test_robust_replays_of_list_macros_use_the_per_macro_call():
+    ev = CountingEvaluator(means={"cliff": [0.75], "safe": [0.5]})
+    ev.policy = lambda state, macros: np.array(
+        [[0.75] if m == ["cliff"] else [0.5] for m in macros]
+    )
+    config = SearchConfig(robust=50, robust_candidates=4, robust_across_macros=True)
+    game = _ListMacrosGame()
+    d = plan(game, ev, "s0", config, rng=2)
+    assert len(game.noisy_rows) == 2 and sum(game.noisy_rows) == len(d.robust_children) * 50
+    assert d.macro in (["cliff"], ["safe"])
+
+
 def test_robust_needs_a_noisy_game():
     with pytest.raises(TypeError, match="simulate_noisy"):
         plan(SequenceGame([0.0] * 10), CountingEvaluator(), "s0", SearchConfig(robust=8), rng=0)
