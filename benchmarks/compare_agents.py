@@ -8,34 +8,19 @@ intervals wider than the gap; a paired test on 1,000 games can tell them apart.
     python benchmarks/compare_agents.py --agents mcts greedy --noise fastfiz --games 1000
     python benchmarks/compare_agents.py --agents mcts greedy:sweep=true --games 200
 
-An agent is a registered name, optionally with keyword overrides: ``greedy:sweep=true,top=8``.
+An agent is a registered name, optionally with options (``ninepool_ti.agents.parse_spec``):
+``greedy:sweep=true,top=8``.
 The first agent is compared with each of the others. Prints a table and writes JSON.
 """
 
 from __future__ import annotations
 
 import argparse
-import json
 import math
 import time
 
 import numpy as np
 from bench_common import write_json
-
-
-def parse_agent(spec: str):
-    """``name`` or ``name:key=value,key=value`` (values parsed as JSON, else strings)."""
-    name, _, rest = spec.partition(":")
-    kw = {}
-    for item in filter(None, rest.split(",")):
-        key, eq, value = item.partition("=")
-        if not eq:
-            raise SystemExit(f"agent option {item!r} in {spec!r} must be key=value")
-        try:
-            kw[key] = json.loads(value)
-        except json.JSONDecodeError:
-            kw[key] = value
-    return name, kw
 
 
 def mcnemar(a, b):
@@ -63,17 +48,18 @@ def main():
     from tqdm import tqdm
 
     from ninepool_ti import make_table
-    from ninepool_ti.agents import get_agent
+    from ninepool_ti.agents import make_agent, parse_spec
     from ninepool_ti.evaluate import play_run, wilson
 
     table = make_table("9ft")
     noise = None if args.noise == "none" else args.noise
     rows = []
     for spec in args.agents:
-        name, kw = parse_agent(spec)
-        if noise and name in ("mcts", "greedy"):
-            kw.setdefault("noise", noise)  # they replay candidates under the noise they face
-        agent = get_agent(name, **kw)
+        name, _ = parse_spec(spec)
+        # The planners replay candidates under the noise their shots will meet.
+        agent = make_agent(
+            spec, **({"noise": noise} if noise and name in ("mcts", "greedy") else {})
+        )
         out, dts = [], []
         t = time.perf_counter()
         for g in tqdm(range(args.games), desc=spec, unit="game", leave=False):

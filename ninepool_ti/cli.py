@@ -130,16 +130,18 @@ def _import_rl(name):
 
 
 def _make_agent(args):
-    """The agent of ``--agent`` (with ``--noise`` for planners, ``--checkpoint`` for rl)."""
-    from .agents import get_agent
+    """The agent of ``--agent`` (a name or ``name:key=value,...``), with ``--noise`` for the
+    planners and ``--checkpoint`` for rl unless the spec sets them."""
+    from .agents import make_agent, parse_spec
 
-    _import_rl(args.agent)
+    name, _ = parse_spec(args.agent)
+    _import_rl(name)
     kw = {}
-    if args.agent in ("greedy", "mcts") and args.noise != "none":
+    if name in ("greedy", "mcts") and args.noise != "none":
         kw["noise"] = args.noise  # plan for the noise the shots will meet
     if args.checkpoint:
         kw["checkpoint"] = args.checkpoint
-    return get_agent(args.agent, **kw)
+    return make_agent(args.agent, **kw)
 
 
 def cmd_eval(args) -> int:
@@ -372,7 +374,12 @@ def build_parser() -> argparse.ArgumentParser:
         "misses or fouls; writes the run-out rate, its 95%% interval and Fig. 6",
         cmd_eval,
     )
-    e.add_argument("--agent", default="greedy", help="agent name (random, greedy, mcts, rl)")
+    e.add_argument(
+        "--agent",
+        default="greedy",
+        help="agent name (random, greedy, mcts, rl), optionally with options: "
+        "greedy:sweep=true, mcts:robust=64,sweep=false",
+    )
     e.add_argument("--games", type=_positive, default=200, help="games to play (200)")
     e.add_argument("--seed", type=int, default=0, help="seed: the same seed replays the same games")
     e.add_argument("--noise", default="none", help="execution noise: none, fastfiz, fastfiz*0.5")
@@ -386,7 +393,7 @@ def build_parser() -> argparse.ArgumentParser:
     pl = add(
         "play", "play one run-out game and render it (GIF or MP4, plus a PNG summary)", cmd_play
     )
-    pl.add_argument("--agent", default="greedy")
+    pl.add_argument("--agent", default="greedy", help="as for eval: a name, options after ':'")
     pl.add_argument("--seed", type=int, default=0)
     pl.add_argument("--noise", default="none")
     pl.add_argument("--output", required=True, help="game.gif or game.mp4")

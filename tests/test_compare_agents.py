@@ -1,4 +1,4 @@
-"""The paired statistics of benchmarks/compare_agents.py (exact McNemar, agent specs)."""
+"""The paired statistics of benchmarks/compare_agents.py (exact McNemar)."""
 
 import math
 import sys
@@ -7,7 +7,7 @@ from pathlib import Path
 import pytest
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "benchmarks"))
-from compare_agents import mcnemar, parse_agent  # noqa: E402
+from compare_agents import mcnemar  # noqa: E402
 
 
 def test_mcnemar_counts_discordant_games_and_gives_the_exact_binomial_p():
@@ -20,11 +20,3 @@ def test_mcnemar_counts_discordant_games_and_gives_the_exact_binomial_p():
     assert mcnemar([1, 0], [1, 0])[2] == 1.0  # no discordant game: no evidence
     # 20 games only the first ran out, none only the second: p = 2 / 2^20.
     assert mcnemar([1] * 20, [0] * 20)[2] == pytest.approx(2.0**-19)
-
-
-def test_agent_specs():
-    assert parse_agent("mcts") == ("mcts", {})
-    assert parse_agent("greedy:sweep=true,top=8") == ("greedy", {"sweep": True, "top": 8})
-    assert parse_agent("mcts:noise=fastfiz") == ("mcts", {"noise": "fastfiz"})
-    with pytest.raises(SystemExit):
-        parse_agent("greedy:sweep")

@@ -1,0 +1,46 @@
+"""Agent specs ``name:key=value,...`` (ninepool_ti.agents.parse_spec / make_agent) and the CLI
+that takes them."""
+
+import pytest
+
+from ninepool_ti.agents import make_agent, parse_spec
+from ninepool_ti.cli import main
+from ninepool_ti.errors import ConfigError
+
+
+def test_specs_parse_json_values_and_keep_strings():
+    assert parse_spec("mcts") == ("mcts", {})
+    assert parse_spec("greedy:sweep=true,top=8") == ("greedy", {"sweep": True, "top": 8})
+    assert parse_spec("mcts:noise=fastfiz,sigma_deg=0.2") == (
+        "mcts",
+        {"noise": "fastfiz", "sigma_deg": 0.2},
+    )
+    with pytest.raises(ConfigError, match="key=value"):
+        parse_spec("greedy:sweep")
+
+
+def test_make_agent_applies_options_and_defaults():
+    a = make_agent("greedy:sweep=true,top=3", noise="fastfiz")
+    assert a.sweep is True and a.top == 3 and a.noise is not None
+    b = make_agent("greedy:noise=none", noise="fastfiz")  # the spec wins over a default
+    assert b.noise is None
+    with pytest.raises(ConfigError, match="no option 'speed'.*n_macros"):
+        make_agent("greedy:speed=3")
+    with pytest.raises(ConfigError, match="unknown agent"):
+        make_agent("grredy")
+    # A mistyped value is an error, not a truthy string or a float where a count goes.
+    with pytest.raises(ConfigError, match="'sweep' must be true or false, not 'flase'"):
+        make_agent("mcts:sweep=flase")
+    with pytest.raises(ConfigError, match="'top' must be an integer"):
+        make_agent("greedy:top=2.5")
+    assert make_agent("mcts:sigma_deg=1").evaluator.sigma_deg == 1  # an int is a number
+
+
+def test_eval_takes_a_spec_and_says_what_is_wrong(tmp_path, capsys):
+    out = tmp_path / "e.json"
+    code = main(["eval", "--agent", "greedy:top=2", "--games", "2", "--quiet", "--json", str(out)])
+    assert code == 0 and out.exists()
+    assert "greedy:top=2 (none): run-out" in capsys.readouterr().out
+    assert main(["eval", "--agent", "greedy:bogus=1", "--games", "1", "--quiet"]) == 2
+    err = capsys.readouterr().err
+    assert "no option 'bogus'" in err and "Traceback" not in err
