@@ -193,6 +193,8 @@ def plan(
     tree = Tree.empty(space.dim)
     tree.add_node(state, macros, prior, policy)
     root_subs = tree.subs_of(ROOT)
+    # The root's sub-nodes are contiguous: slices (views) read them without a gather.
+    root_rows = slice(int(root_subs[0]), int(root_subs[-1]) + 1)
 
     rule = RenewalRule.from_config(config)
     stopped_by = None
@@ -202,8 +204,8 @@ def plan(
             # Never simulate beyond the cap: these rows could only be discarded.
             k = min(k, config.max_trials - rule.l)
         stats.batches += 1
-        root_visits = tree.sub_visits[root_subs]
-        macro_index = select_batch(tree.sub_value[root_subs], root_visits, config.alpha, k)
+        root_visits = tree.sub_visits[root_rows]
+        macro_index = select_batch(tree.sub_value[root_rows], root_visits, config.alpha, k)
         noise = root_noise.take(k) * space.sigma
         if config.mean_first:
             # The first trial of a sub-node never tried before plays pi(s, A) itself.
