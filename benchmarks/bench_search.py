@@ -24,6 +24,8 @@ class Clock:
         self.t = {"physics": 0.0, "omega": 0.0, "game": 0.0, "evaluator": 0.0}
 
     def wrap(self, obj, name, key):
+        """Time ``obj.name`` (a method or a module's function) under ``key``; returns the
+        original, to put back."""
         f = getattr(obj, name)
 
         def timed(*a, **kw):
@@ -34,6 +36,7 @@ class Clock:
                 self.t[key] += time.perf_counter() - t
 
         setattr(obj, name, timed)
+        return f
 
 
 def main():
@@ -72,26 +75,8 @@ def main():
     rows = []
     for k in (1, 16, 64):
         clock = Clock()
-        real_sim = adapter.simulate_shots
-
-        def sim(*a, _f=real_sim, _clock=clock, **kw):
-            t = time.perf_counter()
-            try:
-                return _f(*a, **kw)
-            finally:
-                _clock.t["physics"] += time.perf_counter() - t
-
-        adapter.simulate_shots = sim
-        real_om = adapter.macros_batch
-
-        def om(*a, _f=real_om, _clock=clock, **kw):
-            t = time.perf_counter()
-            try:
-                return _f(*a, **kw)
-            finally:
-                _clock.t["omega"] += time.perf_counter() - t
-
-        adapter.macros_batch = om
+        real_sim = clock.wrap(adapter, "simulate_shots", "physics")
+        real_om = clock.wrap(adapter, "macros_batch", "omega")
         ev = HeuristicEvaluator()
         clock.wrap(ev, "q", "evaluator")
         clock.wrap(ev, "policy", "evaluator")
@@ -105,8 +90,7 @@ def main():
             d = plan(game, ev, root, SearchConfig(batch_size=k, max_steps=args.max_steps), rng=i)
             trials += d.num_trials
         total = time.perf_counter() - t0
-        adapter.simulate_shots = real_sim
-        adapter.macros_batch = real_om
+        adapter.simulate_shots, adapter.macros_batch = real_sim, real_om
         phys = clock.t["physics"]
         omega = clock.t["omega"]
         game_logic = clock.t["game"] - phys - omega
