@@ -199,17 +199,7 @@ class Tree:
         """
         if not 0 <= sub < self.num_subs:
             raise IndexError(f"no sub-node {sub}")
-        child = self.num_children
-        self._reserve_children(child + 1)
-        self.child_sub[child] = sub
-        self.child_micro[child] = micro
-        self.child_reward[child] = reward
-        self.child_terminal[child] = terminal
-        self.child_value[child] = value
-        self.child_trial[child] = trial
-        self.child_next_state.append(next_state)
-        self.child_next_node[child] = UNEXPANDED
-        self.num_children = child + 1
+        child = self._append_children(sub, micro, reward, terminal, value, [next_state], trial)
         if self.sub_visits[sub] == 0 or value > self.sub_value[sub]:
             self.sub_value[sub] = value
             self.sub_best_child[sub] = child
@@ -244,20 +234,10 @@ class Tree:
                 trial=int(trials[0]),
             )
             return np.array([child])
-        if b and (subs.min() < 0 or subs.max() >= self.num_subs):
-            raise IndexError(f"no sub-node {int(subs.max() if subs.max() >= 0 else subs.min())}")
-        first = self.num_children
-        self._reserve_children(first + b)
-        rows = slice(first, first + b)
-        self.child_sub[rows] = subs
-        self.child_micro[rows] = micros
-        self.child_reward[rows] = rewards
-        self.child_terminal[rows] = terminal
-        self.child_value[rows] = values
-        self.child_trial[rows] = trials
-        self.child_next_node[rows] = UNEXPANDED
-        self.child_next_state.extend(next_states)
-        self.num_children = first + b
+        bad = subs[(subs < 0) | (subs >= self.num_subs)]
+        if len(bad):
+            raise IndexError(f"no sub-node {int(bad[0])}")
+        first = self._append_children(subs, micros, rewards, terminal, values, next_states, trials)
         # Sub-node values in row order on Python floats (max, first child replaces the prior).
         vis, val, best = {}, {}, {}
         for i, (sub, v) in enumerate(zip(subs.tolist(), np.asarray(values, float).tolist())):
@@ -273,6 +253,24 @@ class Tree:
             self.sub_value[sub] = val[sub]
             self.sub_best_child[sub] = best[sub]
         return np.arange(first, first + b)
+
+    def _append_children(self, subs, micros, rewards, terminal, values, next_states, trials):
+        """Write ``len(next_states)`` new child rows (each field an array over the rows, or
+        one value for a single row); returns the first new id. Sub-nodes are not updated."""
+        first = self.num_children
+        b = len(next_states)
+        self._reserve_children(first + b)
+        rows = slice(first, first + b)
+        self.child_sub[rows] = subs
+        self.child_micro[rows] = micros
+        self.child_reward[rows] = rewards
+        self.child_terminal[rows] = terminal
+        self.child_value[rows] = values
+        self.child_trial[rows] = trials
+        self.child_next_node[rows] = UNEXPANDED
+        self.child_next_state.extend(next_states)
+        self.num_children = first + b
+        return first
 
     def shrink(self) -> "Tree":
         """Trim every array to its count (in place); returns ``self``."""

@@ -123,3 +123,6 @@ def test_add_children_is_add_child_row_by_row():
     assert one.child_next_state == many.child_next_state
     with pytest.raises(IndexError):
         many.add_children([7], np.zeros((1, 2)), [0.0], [True], [0.0], ["x"], [99])
+    # The first bad sub-node is named, whichever side of the range it is on.
+    with pytest.raises(IndexError, match="no sub-node -1"):
+        many.add_children([0, -1], np.zeros((2, 2)), [0.0] * 2, [True] * 2, [0.0] * 2, "xy", [1, 2])
