@@ -635,8 +635,8 @@ def _robust_values(
     seed = int(rng.integers(0, 2**_SEED_BITS))
     stats.noisy_simulate_calls += 1
     if per_row:  # one macro per candidate: game.simulate_noisy_batch
-        per_row = [m for m in macro for _ in range(draws)]
-        result = game.simulate_noisy_batch(state, per_row, rows, seed)
+        row_macros = [m for m in macro for _ in range(draws)]
+        result = game.simulate_noisy_batch(state, row_macros, rows, seed)
         outcome = _check_outcome(result, len(rows), "simulate_noisy_batch")
     else:
         outcome = _check_outcome(

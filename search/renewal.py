@@ -149,16 +149,11 @@ class RenewalRule:
         if not math.isfinite(q):
             raise ValueError(f"trial values must be finite, got {q}")
         self.l += 1
-        n = self.l - self.l_star  # window_size
+        n = self.window_size
         delta = q - self._mean
         self._mean += delta / n
         self._m2 += delta * (q - self._mean)
-        sd = math.sqrt(max(self._m2, 0.0) / (n - 1)) if n >= 2 else 0.0  # window_sd
-        if self.stopping == STOPPING_TTEST:
-            margin = self.t_multiplier * sd / math.sqrt(n)  # ttest_margin, inlined
-        else:
-            margin = self.margin(sd, n)
-        if q - self.q_star > margin:
+        if q - self.q_star > self.margin(self.window_sd, n):
             self.q_star = q
             self.l_star = self.l
             self.refreshes.append(self.l)
