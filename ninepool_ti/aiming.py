@@ -352,11 +352,18 @@ def macros_batch(
         if not has[s]:
             continue
         if not out[s]:
-            out[s] = safe_macros(balls[s], on[s], int(tb[s]), table, R)
+            out[s] = _fallback(balls[s], on[s], int(tb[s]), table, R, max_per_state)
+            continue
         out[s].sort(key=lambda m: m.difficulty)
         if max_per_state:
             out[s] = out[s][:max_per_state]
     return out
+
+
+def _fallback(balls, on, target, table, R, max_per_state):
+    """Omega(s) of a state where no aiming path is feasible: its safe hits, easiest first."""
+    res = sorted(safe_macros(balls, on, target, table, R), key=lambda m: m.difficulty)
+    return res[:max_per_state] if max_per_state else res
 
 
 _KERNEL_KINDS = ("direct", "bank", "kick", "combo")  # aim_kernel's candidate blocks
@@ -372,17 +379,10 @@ def _macros_kernel(balls, on, table, R, kinds, max_per_state):
     runtime.init()
     S = balls.shape[0]
     tb = lowest_ball(on)
-    lin, jaw, pk = table.kernel_arrays()
-    env = np.concatenate(
-        [
-            [R, table.w, table.l, BANK_E, MAX_CUT_DEG, KICK_MAX_CUT_DEG, *COMBO_MAX_CUTS_DEG],
-            [k in kinds for k in _KERNEL_KINDS],
-            [len(lin), len(jaw)],
-            lin.ravel(),
-            jaw.ravel(),
-            pk.ravel(),
-        ]
-    ).astype(np.float64)
+    env = table.kernel_env(
+        (R, table.w, table.l, BANK_E, MAX_CUT_DEG, KICK_MAX_CUT_DEG, *COMBO_MAX_CUTS_DEG)
+        + tuple(float(k in kinds) for k in _KERNEL_KINDS)
+    )
     out_k = np.zeros((max(S, 1), K.N_CAND, K.O_SIZE))
     if S:
         inp = np.concatenate([balls.reshape(S, 20), on, tb[:, None]], axis=1).astype(np.float64)
@@ -392,27 +392,26 @@ def _macros_kernel(balls, on, table, R, kinds, max_per_state):
     # Feasible candidates in state-major, candidate order (the numpy code's append order).
     si, ci = np.nonzero(ok)
     pts = path[si, ci]  # [n, 6, 2]
-    kind_of, pocket, via, npts, aim, obj, far, pen = (a[ci] for a in _KERNEL_CANDIDATES)
     v = pts[:, 1:] - pts[:, :-1]  # [n, 5, 2] segment vectors
-    norm = np.linalg.norm(v, axis=-1)  # [n, 5]
-    r = np.arange(len(ci))
+    kind_of, pocket, via, npts, aim, obj, far, pen = (a[ci] for a in _KERNEL_CANDIDATES)
     # Per kind (see macros_batch), the cut is between the cue ball's last leg (segment aim)
     # and the object ball's first (segment obj); a combination also cuts the partner
-    # (segments 2 and 4) and is rated by the worse cut. d_obj is segment obj plus, for banks
-    # and combinations, segment far (x + 0.0 is x, so the sums match numpy's to the bit).
+    # (segments 2 and 4) and is rated by the worse cut.
+    r = np.arange(len(ci))
     cut = _cut(v[r, aim], v[r, obj])
     cut2 = _cut(v[:, 2], v[:, 4])  # a combination's partner cut (unused for other kinds)
-    worst = np.where(kind_of == 3, np.maximum(cut, cut2), cut)
     # The kernel tested the cut limits with a little slack; the exact test is numpy's.
     limit = np.array([MAX_CUT_DEG, MAX_CUT_DEG, KICK_MAX_CUT_DEG, COMBO_MAX_CUTS_DEG[0]])
     keep = (cut < limit[kind_of]) & ((kind_of != 3) | (cut2 < COMBO_MAX_CUTS_DEG[1]))
     if not keep.all():
-        si, ci, pts, kind_of, pocket, via, npts = (
-            a[keep] for a in (si, ci, pts, kind_of, pocket, via, npts)
+        si, pts, v, cut, cut2, kind_of, pocket, via, npts, obj, far, pen = (
+            a[keep] for a in (si, pts, v, cut, cut2, kind_of, pocket, via, npts, obj, far, pen)
         )
-        v, norm, r = v[keep], norm[keep], np.arange(int(keep.sum()))
-        aim, obj, far, pen = aim[keep], obj[keep], far[keep], pen[keep]
-        cut, worst = cut[keep], worst[keep]
+        r = np.arange(len(si))
+    worst = np.where(kind_of == 3, np.maximum(cut, cut2), cut)
+    # d_obj is segment obj plus, for banks and combinations, segment far (x + 0.0 is x, so
+    # the sums match numpy's to the bit).
+    norm = np.linalg.norm(v, axis=-1)  # [n, 5]
     d_cue = norm[:, 0] + np.where(kind_of == 2, norm[:, 1], 0.0)
     d_obj = norm[r, obj] + np.where(far >= 0, norm[r, far], 0.0)
     diff = pen * _difficulty(d_cue, d_obj, worst, _tolerance(table, R)[pocket])
@@ -421,18 +420,19 @@ def _macros_kernel(balls, on, table, R, kinds, max_per_state):
     order = np.lexsort((diff, si))
     si = si[order]
     start = np.searchsorted(si, np.arange(S + 1))
-    cols = [a[order].tolist() for a in (kind_of, pocket, via, npts, phi, cut, d_cue, d_obj, diff)]
+    kd, pw, vw, nw, ph, cu, dc, do, df = (
+        a[order].tolist() for a in (kind_of, pocket, via, npts, phi, cut, d_cue, d_obj, diff)
+    )
     pts = pts[order]
     out = [[] for _ in range(S)]
     for s in np.nonzero(tb >= 0)[0].tolist():
         lo, hi = int(start[s]), int(start[s + 1])
         if lo == hi:
-            out[s] = safe_macros(balls[s], on[s], int(tb[s]), table, R)
-            out[s].sort(key=lambda m: m.difficulty)
+            out[s] = _fallback(balls[s], on[s], int(tb[s]), table, R, max_per_state)
+            continue
         if max_per_state:
             hi = min(hi, lo + max_per_state)
-        kd, pw, vw, nw, ph, cu, dc, do, df = cols
-        out[s] += [
+        out[s] = [
             Macro(
                 _KERNEL_KINDS[kd[i]],
                 pw[i],
@@ -447,8 +447,6 @@ def _macros_kernel(balls, on, table, R, kinds, max_per_state):
             )
             for i in range(lo, hi)
         ]
-        if max_per_state:
-            out[s] = out[s][:max_per_state]
     return out
 
 

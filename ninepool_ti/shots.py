@@ -167,26 +167,6 @@ def validate(
         )
 
 
-_ENV_CACHE: dict = {}
-
-
-def _kernel_env(table: Table, params: PhysicsParams, fp) -> np.ndarray:
-    """The kernel's ``env`` vector (layout.E_*) for a table and parameters, built once per
-    pair: a single shot spends more time launching than simulating. Both are frozen
-    dataclasses; changing their numpy arrays in place would not be seen (make a new one)."""
-    key = (id(table), id(params), fp)
-    hit = _ENV_CACHE.get(key)
-    if hit is None or hit[0] is not table or hit[1] is not params:
-        lin, jaw, pk = table.kernel_arrays()
-        env = np.concatenate(
-            [params.pack(), [len(lin), len(jaw)], lin.ravel(), jaw.ravel(), pk.ravel()]
-        ).astype(fp)
-        if len(_ENV_CACHE) > 64:
-            _ENV_CACHE.clear()
-        hit = _ENV_CACHE[key] = (table, params, env)
-    return hit[2]
-
-
 def simulate_shots(
     balls,
     on_table,
@@ -250,7 +230,8 @@ def simulate_shots(
     tr_t = np.zeros((tn, m), fp)
     tr_s = np.zeros((tn, m, L.NB, 8), fp)
     tr_e = np.zeros((tn, m, 3), np.int32)
-    env = _kernel_env(table, params, fp)
+    # The parameters (layout.P_*), then the table (layout.E_*); built once per (table, params).
+    env = table.kernel_env(params.pack, key=("physics", params)).astype(fp, copy=False)
     if n > 0:
         inp = np.concatenate([balls.reshape(n, 2 * L.NB), on_table, actions], axis=1).astype(fp)
         simulate_kernel(

@@ -61,6 +61,28 @@ class Table:
             np.ascontiguousarray(self.pockets, dtype=np.float64),
         )
 
+    def kernel_env(self, head, key=None) -> np.ndarray:
+        """A kernel's flat ``env`` vector: ``head`` (its constants: a vector, or a callable
+        making one), the number of noses and of jaws, then the noses (x1, y1, x2, y2), jaws
+        (x, y, r) and pockets (x, y, r). Built once per ``key`` (default: ``tuple(head)``)
+        and kept on the table, which is frozen; do not write into the result."""
+        cache = self.__dict__.setdefault("_kernel_env", {})
+        key = tuple(head) if key is None else key
+        env = cache.get(key)
+        if env is None:
+            lin, jaw, pk = self.kernel_arrays()
+            values = head() if callable(head) else head
+            env = cache[key] = np.concatenate(
+                [
+                    np.asarray(values, np.float64),
+                    [len(lin), len(jaw)],
+                    lin.ravel(),
+                    jaw.ravel(),
+                    pk.ravel(),
+                ]
+            )
+        return env
+
     # ----- placement checks -------------------------------------------------------------
     def clearance(self, xy: np.ndarray) -> np.ndarray:
         """Distance from ball centres ``xy`` [..., 2] to the nearest cushion nose or jaw (m)."""

@@ -32,3 +32,21 @@ def test_rack_is_frozen_with_one_on_the_foot_spot_and_nine_in_the_middle():
     d = np.linalg.norm(rack[1:, None] - rack[None, 1:], axis=-1)
     near = d[(d > 0) & (d < 2 * R + 1e-4)]
     assert len(near) == 2 * 16 and np.allclose(near, 2 * R + 2e-6)
+
+
+def test_kernel_env_is_the_head_then_the_table_built_once_per_key():
+    from ninepool_ti.params import DEFAULT, PhysicsParams
+
+    t = make_table("7ft")
+    env = t.kernel_env((1.0, 2.0))
+    n_lin, n_jaw = len(t.linear), len(t.jaws)
+    assert env[:4].tolist() == [1.0, 2.0, n_lin, n_jaw]
+    np.testing.assert_array_equal(env[4 : 4 + 4 * n_lin], t.linear.ravel())
+    np.testing.assert_array_equal(env[-18:], t.pockets.ravel())
+    assert t.kernel_env((1.0, 2.0)) is env  # cached on the table
+    assert t.kernel_env((1.0, 3.0))[1] == 3.0
+    other = PhysicsParams(max_events=7)
+    a = t.kernel_env(DEFAULT.pack, key=("physics", DEFAULT))
+    b = t.kernel_env(other.pack, key=("physics", other))
+    assert a[:24].tolist() == DEFAULT.pack().tolist() and b[:24].tolist() == other.pack().tolist()
+    assert make_table("7ft").kernel_env((1.0, 2.0)) is not env  # per table object
