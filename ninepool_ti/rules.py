@@ -238,23 +238,18 @@ def reward(verdict: Verdict) -> float:
 
 
 # ----- from simulator results ------------------------------------------------------------
-def summaries_from_results(results, on_table_before) -> list:
-    """One :class:`ShotSummary` per shot of a ``ShotResults`` (or any object with the same
-    numpy arrays: ``first_hit``, ``pocket``, ``pocket_time``, ``cushion_hits``,
-    ``rail_after_contact``). ``on_table_before`` [N, 10] says which balls were on the table
-    before each shot; pocketed balls are listed in the order they dropped."""
+def _batch(results, on_table_before, names) -> tuple:
+    """(first_hit [N], lowest object ball on before each shot [N], the ``names`` arrays of
+    ``results`` [N, 10]), each checked: shapes agree and every shot had an object ball on."""
     first_hit = np.asarray(results.first_hit).astype(np.int64).reshape(-1)
     n = first_hit.shape[0]
-    pocket = np.asarray(results.pocket)
-    pocket_time = np.asarray(results.pocket_time, dtype=np.float64)
-    cushion = np.asarray(results.cushion_hits)
-    rac = np.asarray(results.rail_after_contact)
     on = np.asarray(on_table_before)
     if on.shape != (n, 10):
         raise InputError(
             f"on_table_before must have shape ({n}, 10), got {on.shape}", field="on_table_before"
         )
-    for name, a in (("pocket", pocket), ("cushion_hits", cushion), ("rail_after_contact", rac)):
+    arrays = tuple(np.asarray(getattr(results, name)) for name in names)
+    for name, a in zip(names, arrays):
         if a.shape != (n, 10):
             raise InputError(f"results.{name} must have shape ({n}, 10), got {a.shape}")
     obj_on = on[:, 1:].astype(bool)
@@ -264,7 +259,19 @@ def summaries_from_results(results, on_table_before) -> list:
         raise InputError(
             "no object ball on the table before the shot", shot_id=bad, field="on_table_before"
         )
-    lowest = obj_on.argmax(axis=1) + 1
+    return first_hit, obj_on.argmax(axis=1) + 1, arrays
+
+
+def summaries_from_results(results, on_table_before) -> list:
+    """One :class:`ShotSummary` per shot of a ``ShotResults`` (or any object with the same
+    numpy arrays: ``first_hit``, ``pocket``, ``pocket_time``, ``cushion_hits``,
+    ``rail_after_contact``). ``on_table_before`` [N, 10] says which balls were on the table
+    before each shot; pocketed balls are listed in the order they dropped."""
+    first_hit, lowest, (pocket, cushion, rac) = _batch(
+        results, on_table_before, ("pocket", "cushion_hits", "rail_after_contact")
+    )
+    n = first_hit.shape[0]
+    pocket_time = np.asarray(results.pocket_time, dtype=np.float64)
     # Same definitions as ShotResults.object_balls_to_rail and .any_rail_after_contact.
     n_rail = (cushion[:, 1:] > 0).sum(axis=1)
     any_rac = (rac > 0).any(axis=1)
@@ -314,22 +321,9 @@ def rewards_batch(results, on_table_before) -> tuple:
     The consecutive-foul count does not change either output (a foul is -1 and ends the turn).
     ``on_table_before`` [N, 10] must hold an object ball in every row.
     """
-    first_hit = np.asarray(results.first_hit).astype(np.int64).reshape(-1)
-    pocket = np.asarray(results.pocket)
-    rac = np.asarray(results.rail_after_contact)
-    obj_on = np.asarray(on_table_before)[:, 1:].astype(bool)
-    n = first_hit.shape[0]
-    if obj_on.shape != (n, 9) or pocket.shape != (n, 10) or rac.shape != (n, 10):
-        raise InputError(
-            f"results and on_table_before must describe {n} shots of 10 balls",
-            field="on_table_before",
-        )
-    if not obj_on.any(axis=1).all():
-        bad = int(np.nonzero(~obj_on.any(axis=1))[0][0])
-        raise InputError(
-            "no object ball on the table before the shot", shot_id=bad, field="on_table_before"
-        )
-    lowest = obj_on.argmax(axis=1) + 1
+    first_hit, lowest, (pocket, rac) = _batch(
+        results, on_table_before, ("pocket", "rail_after_contact")
+    )
     dropped = pocket >= 0
     any_obj = dropped[:, 1:].any(axis=1)
     foul = (
