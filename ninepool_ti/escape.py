@@ -39,8 +39,8 @@ def with_sweeps(omega: list, balls, on_table, table: Table, params=DEFAULT):
     macros found for the state followed by ``omega``'s safeties."""
     if not all(m.kind == "safe" for m in omega):
         return list(omega), 0
-    found = sweep_macros(balls, on_table, table, params=params)
-    return found + list(omega), sweep_size()
+    found, simulated = _sweep(balls, on_table, table, params=params)
+    return found + list(omega), simulated
 
 
 def sweep_macros(
@@ -56,11 +56,27 @@ def sweep_macros(
     """Up to ``max_macros`` "sweep" macros for one state (balls [10, 2], on_table [10]): the
     legal pots among ``360 / step_deg x len(speeds)`` simulated centre-ball shots, the widest
     windows first, at least ``min_separation_deg`` apart. Empty when nothing pots."""
+    return _sweep(balls, on_table, table, step_deg, speeds, max_macros, min_separation_deg, params)[
+        0
+    ]
+
+
+def _sweep(
+    balls,
+    on_table,
+    table: Table,
+    step_deg: float = STEP_DEG,
+    speeds=SPEEDS,
+    max_macros: int = 4,
+    min_separation_deg: float = 1.0,
+    params=DEFAULT,
+):
+    """``sweep_macros`` and the number of shots it simulated (0 with no ball to shoot at)."""
     balls = np.asarray(balls, dtype=np.float64)
     on = np.asarray(on_table, dtype=bool)
     target = int(lowest_ball(on[None])[0])
     if target < 1 or not on[0]:
-        return []
+        return [], 0
     phis = np.arange(0.0, 360.0, step_deg)
     nphi, nv = len(phis), len(speeds)
     acts = np.zeros((nv * nphi, 5))
@@ -79,9 +95,9 @@ def sweep_macros(
     pots = rewards >= 0  # a legal pot (or the 9)
     grid = pots.reshape(nv, nphi)
     if not grid.any():
-        return []
+        return [], k
     # Runs of consecutive potting directions (circular) per speed: (width in steps, speed
-    # index, the run's middle direction, its most forgiving one).
+    # index, the run's middle direction).
     cand = []
     for i in range(nv):
         row = grid[i]
@@ -128,4 +144,4 @@ def sweep_macros(
         )
         if len(out) >= max_macros:
             break
-    return out
+    return out, k

@@ -93,3 +93,14 @@ def test_a_sweep_aims_at_the_middle_of_a_wide_window():
     state = type("S", (), {"balls": balls, "on_table": on})
     side = np.array([(best.speed, best.phi + s * STEP_DEG, 0, 0, 0) for s in (-1, 1)])
     assert all(_pots(state, side))
+
+
+def test_with_sweeps_counts_only_shots_it_simulated(snooker):
+    from ninepool_ti.escape import sweep_size, with_sweeps
+
+    om = macros(snooker.balls, snooker.on_table, T)
+    found, n = with_sweeps(om, snooker.balls, snooker.on_table, T)
+    assert n == sweep_size() and len(found) > len(om)
+    empty = snooker.on_table.copy()
+    empty[1:] = False  # no ball to shoot at: no macro, nothing simulated
+    assert with_sweeps([], snooker.balls, empty, T) == ([], 0)

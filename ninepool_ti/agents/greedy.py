@@ -53,12 +53,13 @@ class GreedyAgent(Agent):
         self.top = top
 
     def candidates(self, state, table):
+        """(macros, actions [K, 5], owning macro [K], shots a sweep simulated)."""
         om = macros(state.balls, state.on_table, table)[: self.n_macros]
-        self.swept = 0  # shots the sweep simulated for this decision
+        swept = 0
         if self.sweep:
             from ..escape import with_sweeps
 
-            om, self.swept = with_sweeps(om, state.balls, state.on_table, table)
+            om, swept = with_sweeps(om, state.balls, state.on_table, table)
             om = om[: self.n_macros]
         acts, owner = [], []
         for j, m in enumerate(om):
@@ -68,16 +69,16 @@ class GreedyAgent(Agent):
                     for a in SIDES:
                         acts.append((min(v * f, 7.0), m.phi, 0.0, a, b))
                         owner.append(j)
-        return om, np.array(acts), np.array(owner)
+        return om, np.array(acts), np.array(owner), swept
 
     def decide(self, state, table, rng):
-        om, acts, owner = self.candidates(state, table)
+        om, acts, owner, swept = self.candidates(state, table)
         k = len(acts)
         bb = np.repeat(state.balls[None], k, 0)
         oo = np.repeat(state.on_table[None], k, 0)
         res = simulate_shots(bb, oo, acts, table=table, validate_input=False)
         score = score_outcomes(res, state.on_table, table)
-        n_sim = k + self.swept
+        n_sim = k + swept
         best = int(np.argmax(score))
         if self.noise is not None and self.robust > 1 and score.max() > 0:
             # Rank the best few by their mean under the noise the shot will meet.
