@@ -48,18 +48,14 @@ def main():
     from tqdm import tqdm
 
     from ninepool_ti import make_table
-    from ninepool_ti.agents import make_agent, parse_spec
+    from ninepool_ti.agents import make_agent
     from ninepool_ti.evaluate import play_run, wilson
 
     table = make_table("9ft")
     noise = None if args.noise == "none" else args.noise
     rows = []
     for spec in args.agents:
-        name, _ = parse_spec(spec)
-        # The planners replay candidates under the noise their shots will meet.
-        agent = make_agent(
-            spec, **({"noise": noise} if noise and name in ("mcts", "greedy") else {})
-        )
+        agent = make_agent(spec, noise=noise)  # the planners plan for the noise
         out, dts = [], []
         t = time.perf_counter()
         for g in tqdm(range(args.games), desc=spec, unit="game", leave=False):

@@ -134,14 +134,9 @@ def _make_agent(args):
     planners and ``--checkpoint`` for rl unless the spec sets them."""
     from .agents import make_agent, parse_spec
 
-    name, _ = parse_spec(args.agent)
-    _import_rl(name)
-    kw = {}
-    if name in ("greedy", "mcts") and args.noise != "none":
-        kw["noise"] = args.noise  # plan for the noise the shots will meet
-    if args.checkpoint:
-        kw["checkpoint"] = args.checkpoint
-    return make_agent(args.agent, **kw)
+    _import_rl(parse_spec(args.agent)[0])
+    kw = {"checkpoint": args.checkpoint} if args.checkpoint else {}
+    return make_agent(args.agent, noise=args.noise, **kw)
 
 
 def cmd_eval(args) -> int:

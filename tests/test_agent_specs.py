@@ -24,6 +24,10 @@ def test_make_agent_applies_options_and_defaults():
     assert a.sweep is True and a.top == 3 and a.noise is not None
     b = make_agent("greedy:noise=none", noise="fastfiz")  # the spec wins over a default
     assert b.noise is None
+    # Only the planners take the noise their shots will meet; the others ignore it.
+    assert make_agent("random", noise="fastfiz").name == "random"
+    assert make_agent("mcts", noise="fastfiz").game_noise is not None
+    assert make_agent("mcts", noise="none").game_noise is None
     with pytest.raises(ConfigError, match="no option 'speed'.*n_macros"):
         make_agent("greedy:speed=3")
     with pytest.raises(ConfigError, match="unknown agent"):

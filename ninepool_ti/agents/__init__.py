@@ -52,12 +52,19 @@ def parse_spec(spec: str):
     return name, kw
 
 
-def make_agent(spec: str, **defaults) -> Agent:
+PLANS_FOR_NOISE = ("greedy", "mcts")  # agents that replay their candidates under the noise
+
+
+def make_agent(spec: str, noise=None, **defaults) -> Agent:
     """``get_agent`` from a spec (``parse_spec``); ``defaults`` fill options the spec leaves
-    out. An option the agent does not take is a ``ConfigError`` that lists the ones it does."""
+    out, and so does ``noise`` (the execution noise the shots will meet) for the agents that
+    plan for it. An option the agent does not take is a ``ConfigError`` that lists the ones
+    it does."""
     import inspect
 
     name, kw = parse_spec(spec)
+    if name in PLANS_FOR_NOISE and noise not in (None, "none"):
+        defaults = {"noise": noise, **defaults}
     for k, v in defaults.items():
         kw.setdefault(k, v)
     _load_builtin()
