@@ -123,8 +123,13 @@ class NineBall:
         nxt = [NineState(res.final_xy[i], res.on_table[i]) for i in range(k)]
         live = np.nonzero(continues)[0]
         if len(live):
+            # Lazy: the search reads most of these only through their difficulties.
             om = macros_batch(
-                res.final_xy[live], res.on_table[live], self.table, max_per_state=self.max_macros
+                res.final_xy[live],
+                res.on_table[live],
+                self.table,
+                max_per_state=self.max_macros,
+                lazy=True,
             )
             for i, o in zip(live, om):
                 nxt[i].omega = o

@@ -17,6 +17,7 @@ player -- tactical play", 2006), times a penalty per rail; lower is easier.
 from __future__ import annotations
 
 import math
+from collections.abc import Sequence
 from dataclasses import dataclass
 
 import numpy as np
@@ -186,6 +187,7 @@ def macros_batch(
     kinds=("direct", "bank", "kick", "combo"),
     max_per_state: int | None = None,
     backend: str = "auto",
+    lazy: bool = False,
 ):
     """Omega(s) for S states: a list (per state) of Macro lists, easiest first.
 
@@ -199,6 +201,11 @@ def macros_batch(
     simulates shots), numpy elsewhere (a learner need not start Taichi for Omega; on CUDA,
     where the bit-equality below has not been checked, fused multiply-adds could break it).
     On the CPU both give the same macros to the bit (tests/test_aiming.py).
+
+    ``lazy``: the kernel path returns each state's macros as a ``MacroSet``, a sequence that
+    keeps them as arrays and builds the Macro objects only when one is read; ``difficulties``
+    reads its difficulties without building any. For callers (the search) that value most
+    states by their easiest macro and never look at the rest. The numpy path ignores it.
     """
     table = table or make_table("9ft")
     balls = np.asarray(balls, dtype=np.float64)
@@ -213,7 +220,7 @@ def macros_batch(
         now = runtime.current()
         backend = "kernel" if now["arch"] == "cpu" and now["fp"] == "f64" else "numpy"
     if backend == "kernel":
-        return _macros_kernel(balls, on, table, R, kinds, max_per_state)
+        return _macros_kernel(balls, on, table, R, kinds, max_per_state, lazy)
     S = balls.shape[0]
     tgt_ball = lowest_ball(on)
     has = tgt_ball >= 0
@@ -369,7 +376,7 @@ def _fallback(balls, on, target, table, R, max_per_state):
 _KERNEL_KINDS = ("direct", "bank", "kick", "combo")  # aim_kernel's candidate blocks
 
 
-def _macros_kernel(balls, on, table, R, kinds, max_per_state):
+def _macros_kernel(balls, on, table, R, kinds, max_per_state, lazy=False):
     """``macros_batch`` through ``aim_kernel.omega_kernel``: same candidates, same order, and
     (cut, distances and difficulty computed here from the kernel's path points with the same
     numpy functions) the same numbers to the bit."""
@@ -420,10 +427,9 @@ def _macros_kernel(balls, on, table, R, kinds, max_per_state):
     order = np.lexsort((diff, si))
     si = si[order]
     start = np.searchsorted(si, np.arange(S + 1))
-    kd, pw, vw, nw, ph, cu, dc, do, df = (
-        a[order].tolist() for a in (kind_of, pocket, via, npts, phi, cut, d_cue, d_obj, diff)
+    cols = _Columns(
+        pts[order], *(a[order] for a in (kind_of, pocket, via, npts, phi, cut, d_cue, d_obj, diff))
     )
-    pts = pts[order]
     out = [[] for _ in range(S)]
     for s in np.nonzero(tb >= 0)[0].tolist():
         lo, hi = int(start[s]), int(start[s + 1])
@@ -432,7 +438,34 @@ def _macros_kernel(balls, on, table, R, kinds, max_per_state):
             continue
         if max_per_state:
             hi = min(hi, lo + max_per_state)
-        out[s] = [
+        ms = MacroSet(cols, lo, hi, int(tb[s]))
+        out[s] = ms if lazy else ms._list()
+    return out
+
+
+class _Columns:
+    """The kernel path's feasible macros of a whole batch as arrays, grouped by state and
+    easiest first within a state: path points [n, 6, 2], then per macro [n] its kind index,
+    pocket, partner, path length, phi, cut, d_cue, d_obj and difficulty."""
+
+    __slots__ = ("pts", "arrays", "_lists")
+
+    def __init__(self, pts, *arrays):
+        self.pts = pts
+        self.arrays = arrays
+        self._lists = None
+
+    @property
+    def difficulty(self) -> np.ndarray:
+        return self.arrays[8]
+
+    def macros(self, lo: int, hi: int, target: int) -> list:
+        """Macro objects of rows lo..hi-1 (Python numbers: one tolist for the whole batch)."""
+        if self._lists is None:
+            self._lists = [a.tolist() for a in self.arrays]
+        kd, pw, vw, nw, ph, cu, dc, do, df = self._lists
+        pts = self.pts
+        return [
             Macro(
                 _KERNEL_KINDS[kd[i]],
                 pw[i],
@@ -442,12 +475,53 @@ def _macros_kernel(balls, on, table, R, kinds, max_per_state):
                 do[i],
                 df[i],
                 pts[i, : nw[i]].copy(),
-                int(tb[s]),
+                target,
                 vw[i],
             )
             for i in range(lo, hi)
         ]
-    return out
+
+
+class MacroSet(Sequence):
+    """Omega(s) of one state, as ``macros_batch(..., lazy=True)`` returns it from the kernel
+    path: a read-only sequence of Macro, easiest first, whose objects are built on first
+    access. ``difficulties`` [len] reads the difficulties without building them."""
+
+    __slots__ = ("_cols", "_lo", "_hi", "_target", "_items")
+
+    def __init__(self, cols: _Columns, lo: int, hi: int, target: int):
+        self._cols, self._lo, self._hi, self._target = cols, lo, hi, target
+        self._items = None
+
+    @property
+    def difficulties(self) -> np.ndarray:
+        return self._cols.difficulty[self._lo : self._hi]
+
+    def _list(self) -> list:
+        if self._items is None:
+            self._items = self._cols.macros(self._lo, self._hi, self._target)
+        return self._items
+
+    def __len__(self) -> int:
+        return self._hi - self._lo
+
+    def __getitem__(self, i):
+        return self._list()[i]
+
+    def __iter__(self):
+        return iter(self._list())
+
+    def __repr__(self) -> str:
+        return f"MacroSet({self._list()!r})"
+
+
+def difficulties(macros) -> np.ndarray:
+    """[len(macros)] the difficulties of a sequence of Macro (a ``MacroSet``'s without
+    building its objects)."""
+    d = getattr(macros, "difficulties", None)
+    if d is not None:
+        return d
+    return np.array([m.difficulty for m in macros], dtype=np.float64)
 
 
 def _kernel_candidates():

@@ -23,6 +23,7 @@ replaces ``max_A' Q(s', A')`` by a small second-level search at ``s'``.
 
 from __future__ import annotations
 
+import collections.abc
 import dataclasses
 from typing import Any, List, Optional, Sequence, Tuple, Union
 
@@ -407,8 +408,11 @@ def _evaluate_next(
     for j in range(k):
         if terminal[j]:
             continue
-        options = list(game.macros(outcome.next_states[j]))
-        if options:
+        options = game.macros(outcome.next_states[j])
+        if not isinstance(options, collections.abc.Sequence):
+            options = list(options)
+        # Kept as the game gave it: a lazy sequence (nine-ball's MacroSet) stays unbuilt.
+        if len(options):
             macros[j] = options
             live.append(j)
     if live:

@@ -4,7 +4,15 @@ import numpy as np
 import pytest
 
 from ninepool_ti import make_table, simulate_shots
-from ninepool_ti.aiming import BANK_E, _bank_point, macros, macros_batch, natural_speed
+from ninepool_ti.aiming import (
+    BANK_E,
+    MacroSet,
+    _bank_point,
+    difficulties,
+    macros,
+    macros_batch,
+    natural_speed,
+)
 from ninepool_ti.layouts import random_layouts
 
 R = 0.028575
@@ -131,6 +139,41 @@ def test_the_kernel_gives_the_numpy_macros(kinds):
     assert _signature(full) == _signature(
         macros_batch(b[:50], on[:50], T, kinds=kinds, backend="numpy")
     )
+
+
+def test_lazy_macro_sets_are_the_eager_lists():
+    # lazy=True (what the search asks for Omega(s')): per state a MacroSet whose difficulties
+    # are read without building a Macro, and whose Macros, once read, are the eager ones.
+    rng = np.random.default_rng(5)
+    s = 300
+    b = random_layouts(s, rng)
+    on = rng.random((s, 10)) < 0.6
+    on[:, 0] = True
+    on[:3, 1:] = False
+    eager = macros_batch(b, on, T, max_per_state=8, backend="kernel")
+    lazy = macros_batch(b, on, T, max_per_state=8, backend="kernel", lazy=True)
+    sets = [o for o in lazy if isinstance(o, MacroSet)]
+    assert len(sets) > s // 2  # most states have a pot; the rest are safeties (plain lists)
+    for o, e in zip(lazy, eager):
+        assert len(o) == len(e)
+        np.testing.assert_array_equal(difficulties(o), [m.difficulty for m in e])
+    assert all(o._items is None for o in sets)  # nothing built so far
+    assert _signature(lazy) == _signature(eager)
+    for o, e in zip(lazy, eager):
+        for m, n in zip(o, e):
+            assert (m.kind, m.pocket, m.phi, m.cut, m.d_cue, m.d_obj, m.difficulty, m.target) == (
+                n.kind,
+                n.pocket,
+                n.phi,
+                n.cut,
+                n.d_cue,
+                n.d_obj,
+                n.difficulty,
+                n.target,
+            )
+            np.testing.assert_array_equal(m.path, n.path)
+    o = sets[0]
+    assert o[0] is o[0] and o[-1] is list(o)[-1] and o[:2] == list(o)[:2]  # built once
 
 
 def test_backend_is_checked():

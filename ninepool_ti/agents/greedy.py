@@ -12,7 +12,7 @@ from __future__ import annotations
 import numpy as np
 
 from .. import rules
-from ..aiming import macros, macros_batch, natural_speed
+from ..aiming import difficulties, macros, macros_batch, natural_speed
 from ..noise import get_noise
 from ..shots import simulate_shots
 from . import register
@@ -33,10 +33,14 @@ def score_outcomes(res, on_before, table):
     cont = np.nonzero(continues)[0]
     if len(cont):
         om = macros_batch(
-            res.final_xy[cont], res.on_table[cont], table, kinds=("direct", "bank", "combo")
+            res.final_xy[cont],
+            res.on_table[cont],
+            table,
+            kinds=("direct", "bank", "combo"),
+            lazy=True,  # only the easiest difficulty is read
         )
         for i, o in zip(cont, om):
-            d = min((m.difficulty for m in o), default=1e6)
+            d = float(difficulties(o).min()) if len(o) else 1e6
             score[i] = 1.0 + np.exp(-d / NEXT_SCALE)
     return score
 

@@ -15,16 +15,18 @@ import numpy as np
 from search import SearchConfig, plan
 
 from ..adapter import NineBall
-from ..aiming import natural_speed
+from ..aiming import difficulties, natural_speed
 from . import register
 from .base import Agent, Decision
 
 
 def heuristic_q(macros, sigma_deg: float) -> np.ndarray:
     """[M] Q of macros: 2 erf(tol / (sigma sqrt 2)) - 1 with tol = 1 / difficulty (rad) and
-    sigma the aim spread in degrees (also the learned net's residual prior, learn.nets)."""
+    sigma the aim spread in degrees (also the learned net's residual prior, learn.nets).
+    Reads only the difficulties: a lazy ``MacroSet`` is never built."""
     s = np.radians(sigma_deg) * sqrt(2.0)
-    return np.array([2.0 * erf(1.0 / max(m.difficulty, 1e-9) / s) - 1.0 for m in macros])
+    d = difficulties(macros).tolist()
+    return np.array([2.0 * erf(1.0 / max(x, 1e-9) / s) - 1.0 for x in d], dtype=np.float64)
 
 
 class HeuristicEvaluator:

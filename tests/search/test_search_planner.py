@@ -1,5 +1,6 @@
 """plan(): batching, stopping, values, the decision and reproducibility."""
 
+import collections.abc
 import dataclasses
 
 import numpy as np
@@ -172,6 +173,46 @@ def test_evaluator_is_batched_over_the_next_states_of_a_batch():
     # One call for the root, then at most one per batch.
     assert d.stats.q_calls == len(evaluator.q_calls) <= 1 + d.stats.batches
     assert max(len(call) for call in evaluator.q_calls[1:]) > 1
+
+
+class _LazyMacros(collections.abc.Sequence):
+    """A game's Omega(s') that counts how often its items are read (len is free)."""
+
+    reads = 0
+
+    def __len__(self):
+        return 3
+
+    def __getitem__(self, i):
+        _LazyMacros.reads += 1
+        return (0, 1, 2)[i]
+
+
+class _LazyNextGame(_ContinuationGame):
+    """_ContinuationGame whose 'mid' macros are lazy, or a generator when ``gen``."""
+
+    def __init__(self, gen=False):
+        self.gen = gen
+
+    def macros(self, state):
+        if state == "mid":
+            return (m for m in (0, 1, 2)) if self.gen else _LazyMacros()
+        return super().macros(state)
+
+
+def test_next_state_macros_are_passed_on_unread():
+    # A lazy sequence of Omega(s') reaches the evaluator as it is: an evaluator that needs only
+    # its length (nine-ball's reads difficulties) makes the search read no item. A game whose
+    # macros are a one-shot iterable is still served.
+    _LazyMacros.reads = 0
+    evaluator = CountingEvaluator(q_table={"mid": 0.9})
+    d = plan(_LazyNextGame(), evaluator, "s0", SearchConfig(max_steps=5, batch_size=4), rng=0)
+    assert d.macro_index == 1 and _LazyMacros.reads == 0
+    assert d.value == pytest.approx(0.1 + 0.95 * 0.9)
+    d2 = plan(
+        _LazyNextGame(gen=True), evaluator, "s0", SearchConfig(max_steps=5, batch_size=4), rng=0
+    )
+    assert d2.macro_index == 1 and d2.value == d.value
 
 
 def test_sub_node_values_are_the_max_of_their_children_and_the_decision_is_argmax():
