@@ -210,9 +210,10 @@ def plan(
         noise = root_noise.take(k) * space.sigma
         if config.mean_first:
             # The first trial of a sub-node never tried before plays pi(s, A) itself.
-            rows = np.nonzero(root_visits[macro_index] == 0)[0]
-            first = np.unique(macro_index[rows], return_index=True)[1]
-            noise[rows[first]] = 0.0
+            rows = np.flatnonzero(root_visits[macro_index] == 0)
+            if len(rows):  # only until every sub-node has a child: skip the unique after
+                first = np.unique(macro_index[rows], return_index=True)[1]
+                noise[rows[first]] = 0.0
         micros = space.clip(policy[macro_index] + noise)
         outcome = _simulate_grouped(game, state, macros, macro_index, micros, stats)
         next_values = _evaluate_next(game, evaluator, outcome, stats)
@@ -229,21 +230,17 @@ def plan(
         # Terminal rows have no continuation (their entry is already 0; kept explicit).
         values = outcome.rewards + config.gamma * np.where(outcome.terminal, 0.0, continuation)
 
-        # The renewal rule takes the values in trial order and says how many rows are kept.
+        # The renewal rule takes the values in trial order and says how many rows are kept
+        # (k was capped above, so max_trials can only be reached on the last row).
         first_trial = rule.l + 1
-        kept = k
-        for j, q in enumerate(values.tolist()):
-            verdict = rule.update(q)
-            if verdict is Verdict.STOP:
-                stopped_by = STOPPED_BY_RENEWAL
-            elif config.max_trials is not None and rule.l >= config.max_trials:
-                stopped_by = STOPPED_BY_MAX_TRIALS
-            if stopped_by is not None:
-                # Trials j+1 .. k-1 were simulated but come after the stop: the paper would
-                # never have made them, so they are dropped.
-                stats.discarded_trials += k - 1 - j
-                kept = j + 1
-                break
+        kept, verdict = rule.feed(values.tolist())
+        if verdict is Verdict.STOP:
+            stopped_by = STOPPED_BY_RENEWAL
+        elif config.max_trials is not None and rule.l >= config.max_trials:
+            stopped_by = STOPPED_BY_MAX_TRIALS
+        # Trials after the stop were simulated, but the paper would never have made them:
+        # they are dropped.
+        stats.discarded_trials += k - kept
         children = tree.add_children(
             root_subs[macro_index[:kept]],
             micros[:kept],

@@ -30,7 +30,7 @@ from __future__ import annotations
 
 import enum
 import math
-from typing import List, Optional
+from typing import Iterable, List, Optional, Tuple
 
 from search.config import STOPPING_ANYTIME, STOPPING_TTEST, SearchConfig
 
@@ -130,10 +130,7 @@ class RenewalRule:
     @property
     def window_sd(self) -> float:
         """Sample SD (``ddof=1``) of the window; 0 for a window of fewer than two values."""
-        n = self.window_size
-        if n < 2:
-            return 0.0
-        return math.sqrt(max(self._m2, 0.0) / (n - 1))
+        return _sample_sd(self._m2, self.window_size)
 
     def margin(self, sd: float, n: int) -> float:
         """Margin the value must beat ``Q*`` by, for window SD ``sd`` and size ``n``."""
@@ -143,25 +140,51 @@ class RenewalRule:
 
     def update(self, q: float) -> Verdict:
         """Feed the value of trial ``l + 1``; returns what Algorithm 1 does next."""
+        return self.feed((q,))[1]
+
+    def feed(self, values: Iterable[float]) -> Tuple[int, Verdict]:
+        """Feed trial values in order, as ``update`` one by one, until the rule says STOP.
+
+        Returns ``(used, verdict)``: how many values were taken (all of them, or up to and
+        including the stopping one) and the verdict on the last one taken. One loop on
+        local floats: at K = 64 the planner feeds a whole batch per call.
+        """
         if self.stop_trial is not None:
             raise RuntimeError("the renewal rule already stopped")
-        q = float(q)
-        if not math.isfinite(q):
-            raise ValueError(f"trial values must be finite, got {q}")
-        self.l += 1
-        n = self.window_size
-        delta = q - self._mean
-        self._mean += delta / n
-        self._m2 += delta * (q - self._mean)
-        if q - self.q_star > self.margin(self.window_sd, n):
-            self.q_star = q
-            self.l_star = self.l
-            self.refreshes.append(self.l)
-            # The new window {Q_i : l* < i <= l} is empty.
-            self._mean = 0.0
-            self._m2 = 0.0
-            return Verdict.REFRESH
-        if n > self.max_steps:
-            self.stop_trial = self.l
-            return Verdict.STOP
-        return Verdict.CONTINUE
+        l, l_star, q_star, mean, m2 = self.l, self.l_star, self.q_star, self._mean, self._m2
+        margin, max_steps, isfinite = self.margin, self.max_steps, math.isfinite
+        verdict, used = Verdict.CONTINUE, 0
+        try:
+            for q in values:
+                q = float(q)
+                if not isfinite(q):
+                    raise ValueError(f"trial values must be finite, got {q}")
+                l += 1
+                used += 1
+                n = l - l_star
+                delta = q - mean
+                mean += delta / n
+                m2 += delta * (q - mean)
+                if q - q_star > margin(_sample_sd(m2, n), n):
+                    q_star, l_star = q, l
+                    self.refreshes.append(l)
+                    # The new window {Q_i : l* < i <= l} is empty.
+                    mean = m2 = 0.0
+                    verdict = Verdict.REFRESH
+                elif n > max_steps:
+                    self.stop_trial = l
+                    verdict = Verdict.STOP
+                    break
+                else:
+                    verdict = Verdict.CONTINUE
+        finally:
+            # Also on a bad value: the rule holds the trials before it.
+            self.l, self.l_star, self.q_star, self._mean, self._m2 = l, l_star, q_star, mean, m2
+        return used, verdict
+
+
+def _sample_sd(m2: float, n: int) -> float:
+    """Sample SD (``ddof=1``) of ``n`` values with squared-deviation sum ``m2``; 0 if n < 2."""
+    if n < 2:
+        return 0.0
+    return math.sqrt(max(m2, 0.0) / (n - 1))

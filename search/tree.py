@@ -260,7 +260,9 @@ class Tree:
         first = self.num_children
         b = len(next_states)
         self._reserve_children(first + b)
-        rows = slice(first, first + b)
+        # One row (only add_child writes one: add_children hands it single rows) is written by
+        # index; a one-row slice assignment costs several times more.
+        rows = first if b == 1 else slice(first, first + b)
         self.child_sub[rows] = subs
         self.child_micro[rows] = micros
         self.child_reward[rows] = rewards

@@ -33,6 +33,37 @@ def test_hand_worked_sequence():
         rule.update(1.0)
 
 
+HAND_WORKED = [0.0, 0.5, 0.4, 0.7, 0.9, 0.2, 0.95, 0.3, 0.1]
+
+
+@pytest.mark.parametrize("chunk", [1, 2, 4, 9, 64])
+def test_feeding_values_in_chunks_is_updating_one_by_one(chunk):
+    # feed() (what the planner calls once per batch) takes values until the stop, and the
+    # rule ends where nine single updates leave it whatever the chunking; the values after
+    # the stopping one are not taken.
+    rule = RenewalRule(max_steps=3, t_multiplier=2.0, q_star_init=-1.0)
+    values = HAND_WORKED + [5.0] * 10  # the stop comes at the 9th value
+    taken, verdicts = 0, []
+    while rule.stop_trial is None:
+        used, verdict = rule.feed(values[taken : taken + chunk])
+        taken += used
+        verdicts.append(verdict)
+    assert taken == 9 and verdicts[-1] is S
+    assert rule.refreshes == [1, 2, 5] and rule.stop_trial == 9 and rule.l == 9
+    with pytest.raises(RuntimeError):
+        rule.feed([0.0])
+
+
+def test_a_bad_value_in_a_chunk_leaves_the_trials_before_it():
+    rule = RenewalRule(max_steps=3, t_multiplier=2.0, q_star_init=-1.0)
+    with pytest.raises(ValueError, match="finite"):
+        rule.feed([0.0, 0.5, 0.4, math.nan, 0.7])
+    assert rule.l == 3 and rule.refreshes == [1, 2]
+    # ... and goes on as if the bad value had never come.
+    for q, verdict in zip(HAND_WORKED[3:], [C, R, C, C, C, S]):
+        assert rule.update(q) is verdict
+
+
 def test_margin_on_the_worked_window():
     rule = RenewalRule(max_steps=10)
     for q in (1.0, -0.5, -0.2, 0.1):  # refresh on 1.0, then a window of three
