@@ -183,7 +183,7 @@ def plan(
     if config.robust > 0 and not callable(getattr(game, "simulate_noisy", None)):
         raise TypeError("config.robust > 0 needs a game with simulate_noisy (NoisyMacroGame)")
     root_rng, second_rng, robust_rng = _streams(rng)
-    root_noise = _NormalStream(root_rng, game.micro_space.dim)
+    root_noise = _NormalStream(root_rng, space.dim, scale=space.sigma)
     stats = SearchStats()
 
     macros = list(game.macros(state))
@@ -207,12 +207,13 @@ def plan(
         stats.batches += 1
         root_visits = tree.sub_visits[root_rows]
         macro_index = select_batch(tree.sub_value[root_rows], root_visits, config.alpha, k)
-        noise = root_noise.take(k) * space.sigma
+        noise = root_noise.take(k)  # already scaled by sigma (a view: copy before editing)
         if config.mean_first:
             # The first trial of a sub-node never tried before plays pi(s, A) itself.
             rows = np.flatnonzero(root_visits[macro_index] == 0)
             if len(rows):  # only until every sub-node has a child: skip the unique after
                 first = np.unique(macro_index[rows], return_index=True)[1]
+                noise = noise.copy()
                 noise[rows[first]] = 0.0
         micros = space.clip(policy[macro_index] + noise)
         outcome = _simulate_grouped(game, state, macros, macro_index, micros, stats)
@@ -225,10 +226,11 @@ def plan(
                 [0.0 if s is None else s.value for s in second], dtype=np.float64
             )
         else:
-            second = [None] * k
+            second = None
             continuation = next_values.best
-        # Terminal rows have no continuation (their entry is already 0; kept explicit).
-        values = outcome.rewards + config.gamma * np.where(outcome.terminal, 0.0, continuation)
+        # Terminal rows have no continuation: _evaluate_next and _second_level_batch leave
+        # their entry 0.
+        values = outcome.rewards + config.gamma * continuation
 
         # The renewal rule takes the values in trial order and says how many rows are kept
         # (k was capped above, so max_trials can only be reached on the last row).
@@ -241,18 +243,20 @@ def plan(
         # Trials after the stop were simulated, but the paper would never have made them:
         # they are dropped.
         stats.discarded_trials += k - kept
+        rows = slice(0, kept)
         children = tree.add_children(
-            root_subs[macro_index[:kept]],
-            micros[:kept],
-            outcome.rewards[:kept],
-            outcome.terminal[:kept],
-            values[:kept],
-            outcome.next_states[:kept],
+            root_subs[macro_index[rows]],
+            micros[rows],
+            outcome.rewards[rows],
+            outcome.terminal[rows],
+            values[rows],
+            outcome.next_states[rows],
             np.arange(first_trial, first_trial + kept),
         )
-        for j in range(kept):
-            if second[j] is not None:
-                _attach_second_level(tree, int(children[j]), outcome.next_states[j], second[j])
+        if second is not None:
+            for j in range(kept):
+                if second[j] is not None:
+                    _attach_second_level(tree, int(children[j]), outcome.next_states[j], second[j])
 
     return _decide(
         game, evaluator, state, macros, tree, rule, stopped_by, config, robust_rng, stats
@@ -270,17 +274,18 @@ class _NormalStream:
     generator call per batch (the paper's K = 1 makes one per trial).
     """
 
-    def __init__(self, rng: np.random.Generator, dim: int, block: int = 256):
+    def __init__(self, rng: np.random.Generator, dim: int, block: int = 256, scale=1.0):
         self.rng, self.dim, self.block = rng, dim, block
+        self.scale = np.asarray(scale, dtype=np.float64)  # [dim] or scalar, times each row
         self.buf = np.empty((0, dim))
         self.pos = 0
 
     def take(self, k: int) -> np.ndarray:
+        """The next ``k`` rows, times ``scale`` (a view into the block: do not modify)."""
         if self.pos + k > len(self.buf):
             rest = self.buf[self.pos :]
-            self.buf = np.concatenate(
-                [rest, self.rng.standard_normal((max(self.block, k), self.dim))]
-            )
+            fresh = self.rng.standard_normal((max(self.block, k), self.dim)) * self.scale
+            self.buf = np.concatenate([rest, fresh])
             self.pos = 0
         out = self.buf[self.pos : self.pos + k]
         self.pos += k
@@ -338,7 +343,8 @@ def _policy(
 
 def _check_outcome(result: Any, k: int, what: str) -> _Outcome:
     next_states, rewards, terminal = result
-    next_states = list(next_states)
+    if type(next_states) is not list:
+        next_states = list(next_states)
     rewards = np.asarray(rewards, dtype=np.float64)
     terminal = np.asarray(terminal, dtype=bool)
     if len(next_states) != k or rewards.shape != (k,) or terminal.shape != (k,):
@@ -370,7 +376,7 @@ def _simulate_grouped(
     if callable(batch):
         stats.simulate_calls += 1
         stats.simulated_rows += k
-        rows_macros = [macros[int(a)] for a in macro_index]
+        rows_macros = [macros[a] for a in macro_index.tolist()]
         return _check_outcome(batch(state, rows_macros, micros), k, "simulate_batch")
     next_states: List[Any] = [None] * k
     rewards = np.empty(k)
