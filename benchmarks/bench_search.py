@@ -62,7 +62,14 @@ def main():
         g += 1
         if s.on_table[0] and s.ball_on > 0:
             states.append(s)
-    # Warm up the kernel.
+    # Warm up the kernels: physics, and both variants of the Omega kernel (serial for a few
+    # states, parallel for more: aim_kernel.SERIAL_MAX_STATES).
+    from ninepool_ti.aim_kernel import SERIAL_MAX_STATES
+    from ninepool_ti.aiming import macros_batch
+
+    for s in (1, SERIAL_MAX_STATES + 1):
+        lay = np.repeat(states[0].balls[None], s, 0)
+        macros_batch(lay, np.repeat(states[0].on_table[None], s, 0), table, backend="kernel")
     warm = adapter.NineBall(table)
     plan(
         warm,
@@ -110,7 +117,6 @@ def main():
             )
         )
     # Omega(s) alone, batched over states (the aiming layer), by backend.
-    from ninepool_ti.aiming import macros_batch
     from ninepool_ti.layouts import random_layouts
 
     lay = random_layouts(256, np.random.default_rng(0), table)

@@ -31,6 +31,13 @@ N_CAND = 108
 CUT_SLACK = 1e-6
 
 N_PATH = 6  # most points in a candidate's path (a combination)
+# A parallel launch on the CPU costs about 110 us more than a serial one, whatever the thread
+# count (a trivial kernel: 150 us against 45), while a state's 108 candidates take about
+# 17 us on one thread: up to this many states the kernel runs serialised. On 2 cores the
+# break-even measured 16-48 states (noisy); with more cores it comes sooner (about 110 /
+# 17 / (1 - 1/threads) states), hence the middle value. The search asks for a few states at
+# a time (the legal pots of a batch), the learner for hundreds.
+SERIAL_MAX_STATES = 12
 # Kind codes of the candidate blocks (index into aiming.KINDS).
 DIRECT, BANK, KICK, COMBO = 0, 1, 2, 3
 # Launch cost grows with the number of ndarray arguments (about 27 us each here, against a
@@ -134,7 +141,9 @@ def omega_kernel(
     inp: ti.types.ndarray(),  # [S, I_SIZE] f64 states (layout above)
     env: ti.types.ndarray(),  # [E_DATA + ...] f64 constants and table (layout above)
     out: ti.types.ndarray(),  # [S, 108, O_SIZE] f64 out: feasible, path points
+    serial: ti.template(),  # run on the calling thread (see SERIAL_MAX_STATES)
 ):
+    ti.loop_config(serialize=serial)
     for s, c in ti.ndrange(inp.shape[0], N_CAND):
         R = env[E_R]
         w = env[E_W]

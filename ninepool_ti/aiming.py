@@ -393,7 +393,7 @@ def _macros_kernel(balls, on, table, R, kinds, max_per_state, lazy=False):
     out_k = np.zeros((max(S, 1), K.N_CAND, K.O_SIZE))
     if S:
         inp = np.concatenate([balls.reshape(S, 20), on, tb[:, None]], axis=1).astype(np.float64)
-        K.omega_kernel(np.ascontiguousarray(inp), env, out_k)
+        K.omega_kernel(np.ascontiguousarray(inp), env, out_k, S <= K.SERIAL_MAX_STATES)
     ok = out_k[:S, :, K.O_OK] > 0.5
     path = out_k[:S, :, K.O_PATH :].reshape(S, K.N_CAND, K.N_PATH, 2)
     # Feasible candidates in state-major, candidate order (the numpy code's append order).
