@@ -141,6 +141,26 @@ def test_the_kernel_gives_the_numpy_macros(kinds):
     )
 
 
+def test_the_serial_kernel_gives_the_parallel_one_s_macros():
+    # Up to SERIAL_MAX_STATES states the kernel runs serialised: the same macros to the bit
+    # as the same states inside a batch big enough to run in parallel, and as numpy.
+    from ninepool_ti.aim_kernel import SERIAL_MAX_STATES
+
+    rng = np.random.default_rng(8)
+    b = random_layouts(200, rng)
+    on = rng.random((200, 10)) < 0.6
+    on[:, 0] = True
+    big = macros_batch(b, on, T, max_per_state=8, backend="kernel")
+    for lo in range(0, 200, SERIAL_MAX_STATES):
+        hi = lo + SERIAL_MAX_STATES
+        small = macros_batch(b[lo:hi], on[lo:hi], T, max_per_state=8, backend="kernel")
+        ref = macros_batch(b[lo:hi], on[lo:hi], T, max_per_state=8, backend="numpy")
+        assert _signature(small) == _signature(big[lo:hi]) == _signature(ref)
+        for o, p, q in zip(small, big[lo:hi], ref):
+            assert [m.difficulty for m in o] == [m.difficulty for m in p]
+            assert [m.phi for m in o] == [m.phi for m in q]
+
+
 def test_lazy_macro_sets_are_the_eager_lists():
     # lazy=True (what the search asks for Omega(s')): per state a MacroSet whose difficulties
     # are read without building a Macro, and whose Macros, once read, are the eager ones.
