@@ -393,7 +393,9 @@ def _macros_kernel(balls, on, table, R, kinds, max_per_state, lazy=False):
     out_k = np.zeros((max(S, 1), K.N_CAND, K.O_SIZE))
     if S:
         inp = np.concatenate([balls.reshape(S, 20), on, tb[:, None]], axis=1).astype(np.float64)
-        K.omega_kernel(np.ascontiguousarray(inp), env, out_k, S <= K.SERIAL_MAX_STATES)
+        # Few states run serialised on the CPU (on a GPU a serial loop is one thread).
+        serial = S <= K.SERIAL_MAX_STATES and runtime.current()["arch"] == "cpu"
+        K.omega_kernel(np.ascontiguousarray(inp), env, out_k, serial)
     ok = out_k[:S, :, K.O_OK] > 0.5
     path = out_k[:S, :, K.O_PATH :].reshape(S, K.N_CAND, K.N_PATH, 2)
     # Feasible candidates in state-major, candidate order (the numpy code's append order).

@@ -14,7 +14,7 @@ import os
 
 from .errors import ConfigError
 
-_STATE = {"arch": None, "fp": None}
+_STATE = {"arch": None, "fp": None, "threads": None}
 
 
 def init(arch: str | None = None, fp: str | None = None, threads: int | None = None) -> str:
@@ -82,6 +82,7 @@ def init(arch: str | None = None, fp: str | None = None, threads: int | None = N
     layout.set_precision(want_fp)
     _STATE["arch"] = name
     _STATE["fp"] = want_fp
+    _STATE["threads"] = int(ti.lang.impl.current_cfg().cpu_max_num_threads)
     return name
 
 

@@ -63,3 +63,14 @@ def test_one_thread_equals_two_threads(tmp_path, breaks_batch):
     here = simulate_shots(balls[:256], on[:256], act[:256])
     assert np.array_equal(here.final_xy, outs[0]["xy"])
     json.dumps(int(outs[0]["ev"].sum()))
+
+
+def test_which_launches_run_serialised():
+    # A single shot, or any batch in a one-thread process, runs on the calling thread; a
+    # batch on several threads, and anything on CUDA, runs in parallel.
+    from ninepool_ti.shots import serial_launch
+
+    cpu2 = {"arch": "cpu", "fp": "f64", "threads": 2}
+    assert serial_launch(1, cpu2) and not serial_launch(2, cpu2)
+    assert serial_launch(64, dict(cpu2, threads=1))
+    assert not serial_launch(1, dict(cpu2, arch="cuda"))
