@@ -4,10 +4,11 @@ For each K in {1, 16, 64} the pure-search player (heuristic evaluator) decides o
 post-break positions. Time is split into physics (the simulate_shots kernel calls), Omega(s')
 (aiming.macros_batch for the simulated outcomes: its kernel and host code), the rest of the
 game logic (rules, actions, next states), evaluator (q and policy) and the planner's own
-bookkeeping (the rest: search/). Also Omega(s) alone, numpy against kernel. Prints a table and
-writes JSON.
+bookkeeping (the rest: search/). Each K runs ``--repeats`` times, interleaved, and the table
+shows the medians. Also the planner's cost per trial on a game that costs nothing (NullGame),
+and Omega(s) alone, numpy against kernel. Prints tables and writes JSON.
 
-    python benchmarks/bench_search.py [--json out.json] [--positions 12]
+    python benchmarks/bench_search.py [--json out.json] [--positions 12] [--repeats 3]
 """
 
 from __future__ import annotations
@@ -39,6 +40,35 @@ class Clock:
         return f
 
 
+class NullGame:
+    """8 macros, 5-d micros; a trial costs nothing: reward tanh(micro 0), and about 15% of
+    rows (micro 1 above 0.7) reach a non-terminal next state, like a legal pot."""
+
+    def __init__(self):
+        from search import MicroSpace
+
+        self.micro_space = MicroSpace(np.full(5, -1.0), np.full(5, 1.0), np.full(5, 0.3))
+        self.omega = tuple(range(8))
+
+    def macros(self, state):
+        return self.omega
+
+    def simulate_batch(self, state, macros, micros):
+        k = len(micros)
+        return [state] * k, np.tanh(micros[:, 0]), micros[:, 1] < 0.7
+
+    def simulate(self, state, macro, micros):
+        return self.simulate_batch(state, [macro] * len(micros), micros)
+
+
+class NullEvaluator:
+    def q(self, states, macros_per_state):
+        return [np.zeros(len(m)) for m in macros_per_state]
+
+    def policy(self, state, macros):
+        return np.zeros((len(macros), 5))
+
+
 def main():
     ap = argparse.ArgumentParser(
         description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter
@@ -46,6 +76,7 @@ def main():
     ap.add_argument("--json")
     ap.add_argument("--positions", type=int, default=12)
     ap.add_argument("--max-steps", type=int, default=200)
+    ap.add_argument("--repeats", type=int, default=3, help="runs per K (the median is shown)")
     args = ap.parse_args()
 
     import ninepool_ti.adapter as adapter
@@ -79,8 +110,7 @@ def main():
         rng=0,
     )
 
-    rows = []
-    for k in (1, 16, 64):
+    def one_run(k):
         clock = Clock()
         real_sim = clock.wrap(adapter, "simulate_shots", "physics")
         real_om = clock.wrap(adapter, "macros_batch", "omega")
@@ -103,19 +133,39 @@ def main():
         game_logic = clock.t["game"] - phys - omega
         evalr = clock.t["evaluator"]
         planner = total - clock.t["game"] - evalr
-        rows.append(
-            dict(
-                K=k,
-                decisions_per_s=len(states) / total,
-                trials_per_decision=trials / len(states),
-                ms_per_decision=total / len(states) * 1e3,
-                share_physics=phys / total,
-                share_omega=omega / total,
-                share_game_logic=game_logic / total,
-                share_evaluator=evalr / total,
-                share_planner=planner / total,
-            )
+        return dict(
+            K=k,
+            decisions_per_s=len(states) / total,
+            trials_per_decision=trials / len(states),
+            ms_per_decision=total / len(states) * 1e3,
+            share_physics=phys / total,
+            share_omega=omega / total,
+            share_game_logic=game_logic / total,
+            share_evaluator=evalr / total,
+            share_planner=planner / total,
+            planner_us_per_trial=planner / trials * 1e6,
         )
+
+    # Repeats interleaved over K, and the median of each column: this machine is shared.
+    runs = {k: [] for k in (1, 16, 64)}
+    for _ in range(args.repeats):
+        for k in runs:
+            runs[k].append(one_run(k))
+    rows = [{c: float(np.median([r[c] for r in runs[k]])) for c in runs[k][0]} for k in runs]
+    for r in rows:
+        r["K"] = int(r["K"])
+    # The planner alone: its bookkeeping on a game and evaluator that cost nothing, in us per
+    # trial. What any game pays on top of its own simulate and evaluator.
+    null = {}
+    for k in runs:
+        best = np.inf
+        for _ in range(3):
+            t, n = time.perf_counter(), 0
+            for i in range(40):
+                d = plan(NullGame(), NullEvaluator(), 0, SearchConfig(batch_size=k), rng=i)
+                n += d.num_trials
+            best = min(best, (time.perf_counter() - t) / n * 1e6)
+        null[k] = best
     # Omega(s) alone, batched over states (the aiming layer), by backend.
     from ninepool_ti.layouts import random_layouts
 
@@ -135,23 +185,32 @@ def main():
     for s in aim["numpy"]:
         a, b = aim["numpy"][s], aim["kernel"][s]
         print(f"{s:>5} {a:>9,.0f} {b:>9,.0f} {b / a:>5.1f}x")
+    print(f"Nine-ball decisions, median of {args.repeats} runs (shares of decision time):")
     print(
         f"{'K':>3} {'dec/s':>7} {'trials':>7} {'ms/dec':>8} {'physics':>8} {'omega':>6} "
-        f"{'rules+':>6} {'eval':>6} {'planner':>8}"
+        f"{'rules+':>6} {'eval':>6} {'planner':>8} {'us/trial':>8} {'null game':>9}"
     )
     for r in rows:
         print(
             f"{r['K']:>3} {r['decisions_per_s']:>7.2f} {r['trials_per_decision']:>7.0f} "
             f"{r['ms_per_decision']:>8.0f} {r['share_physics']:>8.1%} {r['share_omega']:>6.1%} "
             f"{r['share_game_logic']:>6.1%} {r['share_evaluator']:>6.1%} "
-            f"{r['share_planner']:>8.1%}"
+            f"{r['share_planner']:>8.1%} {r['planner_us_per_trial']:>8.1f} "
+            f"{null[r['K']]:>9.1f}"
         )
+    print(
+        "planner: search/ itself, outside the game (physics, Omega, rules) and the evaluator; "
+        "us/trial: its cost per trial here; null game: the same on a game that costs nothing"
+    )
     write_json(
         args.json,
         {
             "positions": len(states),
             "max_steps": args.max_steps,
+            "repeats": args.repeats,
             "rows": rows,
+            "runs": runs,
+            "null_game_planner_us_per_trial": null,
             "omega_states_per_s": aim,
         },
     )
