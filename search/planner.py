@@ -199,16 +199,21 @@ def plan(
 
     rule = RenewalRule.from_config(config)
     stopped_by = None
+    # The loop runs once per batch: once per trial at the paper's K = 1, so what it reads
+    # every time is taken out of the objects first.
+    batch_size, max_trials, alpha = config.batch_size, config.max_trials, config.alpha
+    mean_first, gamma, depth2 = config.mean_first, config.gamma, config.depth == 2
+    first_sub = root_rows.start
     while stopped_by is None:
-        k = config.batch_size
-        if config.max_trials is not None:
+        k = batch_size
+        if max_trials is not None:
             # Never simulate beyond the cap: these rows could only be discarded.
-            k = min(k, config.max_trials - rule.l)
+            k = min(k, max_trials - rule.l)
         stats.batches += 1
         root_visits = tree.sub_visits[root_rows]
-        macro_index = select_batch(tree.sub_value[root_rows], root_visits, config.alpha, k)
+        macro_index = select_batch(tree.sub_value[root_rows], root_visits, alpha, k)
         noise = root_noise.take(k)  # already scaled by sigma (a view: copy before editing)
-        if config.mean_first:
+        if mean_first:
             # The first trial of a sub-node never tried before plays pi(s, A) itself.
             rows = np.flatnonzero(root_visits[macro_index] == 0)
             if len(rows):  # only until every sub-node has a child: skip the unique after
@@ -218,7 +223,7 @@ def plan(
         micros = space.clip(policy[macro_index] + noise)
         outcome = _simulate_grouped(game, state, macros, macro_index, micros, stats)
         next_values = _evaluate_next(game, evaluator, outcome, stats)
-        if config.depth == 2:
+        if depth2:
             second = _second_level_batch(
                 game, evaluator, outcome, next_values, config, second_rng, stats
             )
@@ -230,7 +235,7 @@ def plan(
             continuation = next_values.best
         # Terminal rows have no continuation: _evaluate_next and _second_level_batch leave
         # their entry 0.
-        values = outcome.rewards + config.gamma * continuation
+        values = outcome.rewards + gamma * continuation
 
         # The renewal rule takes the values in trial order and says how many rows are kept
         # (k was capped above, so max_trials can only be reached on the last row).
@@ -238,19 +243,24 @@ def plan(
         kept, verdict = rule.feed(values.tolist())
         if verdict is Verdict.STOP:
             stopped_by = STOPPED_BY_RENEWAL
-        elif config.max_trials is not None and rule.l >= config.max_trials:
+        elif max_trials is not None and rule.l >= max_trials:
             stopped_by = STOPPED_BY_MAX_TRIALS
         # Trials after the stop were simulated, but the paper would never have made them:
         # they are dropped.
         stats.discarded_trials += k - kept
-        rows = slice(0, kept)
+        rewards, terminal, next_states = outcome.rewards, outcome.terminal, outcome.next_states
+        if kept < k:
+            macro_index, micros, rewards, terminal, values = (
+                a[:kept] for a in (macro_index, micros, rewards, terminal, values)
+            )
+            next_states = next_states[:kept]
         children = tree.add_children(
-            root_subs[macro_index[rows]],
-            micros[rows],
-            outcome.rewards[rows],
-            outcome.terminal[rows],
-            values[rows],
-            outcome.next_states[rows],
+            macro_index + first_sub,  # the root's sub-node ids
+            micros,
+            rewards,
+            terminal,
+            values,
+            next_states,
             np.arange(first_trial, first_trial + kept),
         )
         if second is not None:

@@ -225,7 +225,7 @@ class Tree:
         b = len(subs)
         if b == 1:  # the paper's K = 1: one row is cheaper through add_child
             child = self.add_child(
-                int(subs[0]),
+                subs.item(0),
                 micros[0],
                 float(rewards[0]),
                 bool(terminal[0]),
