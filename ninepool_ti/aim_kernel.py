@@ -33,10 +33,11 @@ CUT_SLACK = 1e-6
 N_PATH = 6  # most points in a candidate's path (a combination)
 # A parallel launch on the CPU costs about 110 us more than a serial one, whatever the thread
 # count (a trivial kernel: 150 us against 45), while a state's 108 candidates take about
-# 17 us on one thread: up to this many states the kernel runs serialised. On 2 cores the
-# break-even measured 16-48 states (noisy); with more cores it comes sooner (about 110 /
-# 17 / (1 - 1/threads) states), hence the middle value. The search asks for a few states at
-# a time (the legal pots of a batch), the learner for hundreds.
+# 17 us on one thread: up to this many states the kernel runs serialised (and any number in a
+# one-thread process). Perfect scaling would put the break-even at 110 / 17 / (1 - 1/threads)
+# states: 13 on 2 threads, 7-8 on 8 or more; on these 2 cores it measured 16-48 (noisy). 12
+# is a compromise that is not far off on either. The search asks for a few states at a time
+# (the legal pots of a batch), the learner for hundreds.
 SERIAL_MAX_STATES = 12
 # Kind codes of the candidate blocks (index into aiming.KINDS).
 DIRECT, BANK, KICK, COMBO = 0, 1, 2, 3

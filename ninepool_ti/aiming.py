@@ -393,8 +393,10 @@ def _macros_kernel(balls, on, table, R, kinds, max_per_state, lazy=False):
     out_k = np.zeros((max(S, 1), K.N_CAND, K.O_SIZE))
     if S:
         inp = np.concatenate([balls.reshape(S, 20), on, tb[:, None]], axis=1).astype(np.float64)
-        # Few states run serialised on the CPU (on a GPU a serial loop is one thread).
-        serial = S <= K.SERIAL_MAX_STATES and runtime.current()["arch"] == "cpu"
+        # Few states, or any number with one thread, run serialised on the CPU (on a GPU a
+        # serial loop would be one thread).
+        now = runtime.current()
+        serial = now["arch"] == "cpu" and (S <= K.SERIAL_MAX_STATES or now["threads"] == 1)
         K.omega_kernel(np.ascontiguousarray(inp), env, out_k, serial)
     ok = out_k[:S, :, K.O_OK] > 0.5
     path = out_k[:S, :, K.O_PATH :].reshape(S, K.N_CAND, K.N_PATH, 2)
@@ -428,6 +430,11 @@ def _macros_kernel(balls, on, table, R, kinds, max_per_state, lazy=False):
     # Easiest first within each state; lexsort is stable, so ties keep candidate order.
     order = np.lexsort((diff, si))
     si = si[order]
+    if max_per_state:
+        # Only each state's easiest max_per_state rows are kept (and held by lazy sets).
+        rank = np.arange(len(si)) - np.searchsorted(si, si)
+        order = order[rank < max_per_state]
+        si = si[rank < max_per_state]
     start = np.searchsorted(si, np.arange(S + 1))
     cols = _Columns(
         pts[order], *(a[order] for a in (kind_of, pocket, via, npts, phi, cut, d_cue, d_obj, diff))
@@ -438,8 +445,6 @@ def _macros_kernel(balls, on, table, R, kinds, max_per_state, lazy=False):
         if lo == hi:
             out[s] = _fallback(balls[s], on[s], int(tb[s]), table, R, max_per_state)
             continue
-        if max_per_state:
-            hi = min(hi, lo + max_per_state)
         ms = MacroSet(cols, lo, hi, int(tb[s]))
         out[s] = ms if lazy else ms._list()
     return out
@@ -455,6 +460,8 @@ class _Columns:
     def __init__(self, pts, *arrays):
         self.pts = pts
         self.arrays = arrays
+        for a in (pts, *arrays):
+            a.flags.writeable = False  # shared by the batch's sets: read only
         self._lists = None
 
     @property
@@ -487,7 +494,9 @@ class _Columns:
 class MacroSet(Sequence):
     """Omega(s) of one state, as ``macros_batch(..., lazy=True)`` returns it from the kernel
     path: a read-only sequence of Macro, easiest first, whose objects are built on first
-    access. ``difficulties`` [len] reads the difficulties without building them."""
+    access. ``difficulties`` [len] reads the difficulties without building them. Slices
+    are lists; equality is identity (as for lists of Macro, whose paths are arrays, it would
+    be ambiguous); it pickles as a list."""
 
     __slots__ = ("_cols", "_lo", "_hi", "_target", "_items")
 
@@ -497,6 +506,7 @@ class MacroSet(Sequence):
 
     @property
     def difficulties(self) -> np.ndarray:
+        """[len] the difficulties, easiest first (a read-only view)."""
         return self._cols.difficulty[self._lo : self._hi]
 
     def _list(self) -> list:
@@ -515,6 +525,11 @@ class MacroSet(Sequence):
 
     def __repr__(self) -> str:
         return f"MacroSet({self._list()!r})"
+
+    def __reduce__(self):
+        # Pickled (or deep-copied) as the plain list of its macros, not with the whole
+        # batch's columns.
+        return (list, (self._list(),))
 
 
 def difficulties(macros) -> np.ndarray:

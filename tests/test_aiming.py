@@ -1,5 +1,7 @@
 """Macro actions: ghost-ball geometry, blocking, banks, and pots verified by simulation."""
 
+import pickle
+
 import numpy as np
 import pytest
 
@@ -194,6 +196,11 @@ def test_lazy_macro_sets_are_the_eager_lists():
             np.testing.assert_array_equal(m.path, n.path)
     o = sets[0]
     assert o[0] is o[0] and o[-1] is list(o)[-1] and o[:2] == list(o)[:2]  # built once
+    with pytest.raises(ValueError):  # the batch's arrays are shared: read only
+        difficulties(o)[0] = 0.0
+    back = pickle.loads(pickle.dumps(sets[1]))  # a plain list, without the batch's columns
+    assert type(back) is list and [m.name for m in back] == [m.name for m in sets[1]]
+    assert len(pickle.dumps(sets[1])) < 2 * len(pickle.dumps(list(sets[1])))
 
 
 def test_backend_is_checked():
