@@ -17,7 +17,7 @@ import numpy as np
 from search import MicroSpace
 
 from . import rules
-from .aiming import macros_batch
+from .aiming import MacroSet, macros_batch
 from .noise import get_noise
 from .params import DEFAULT
 from .shots import simulate_shots
@@ -36,7 +36,7 @@ class NineState:
 
     balls: np.ndarray  # [10, 2]
     on_table: np.ndarray  # [10] bool
-    omega: list | None = field(default=None, repr=False)  # cached Omega(s)
+    omega: list | MacroSet | None = field(default=None, repr=False)  # cached Omega(s)
 
 
 def micros_to_actions(macro, micros: np.ndarray, params=DEFAULT) -> np.ndarray:

@@ -87,5 +87,6 @@ def init(arch: str | None = None, fp: str | None = None, threads: int | None = N
 
 
 def current() -> dict:
-    """The arch and precision in use, or Nones before ``init``."""
+    """The arch, precision and CPU thread count in use (``arch``, ``fp``, ``threads``), or
+    Nones before ``init``."""
     return dict(_STATE)

@@ -137,7 +137,7 @@ class _Outcome:
 class _NextValues:
     """Evaluator view of ``K`` next states."""
 
-    macros: List[Optional[List[Any]]]  # [K] Omega(s'), None when terminal or empty
+    macros: List[Optional[Sequence[Any]]]  # [K] Omega(s') as the game gave it, or None
     priors: List[Optional[np.ndarray]]  # [K] Q(s', .) or None
     best: np.ndarray  # [K] max_A' Q(s', A'), 0 where macros is None
 
@@ -146,7 +146,7 @@ class _NextValues:
 class _SecondLevel:
     """A second-level search at one next state, to be copied into the tree if kept."""
 
-    macros: List[Any]
+    macros: Sequence[Any]
     prior: np.ndarray  # [num_macros']
     policy: np.ndarray  # [num_macros', d]
     macro_index: np.ndarray  # [B]
@@ -277,7 +277,7 @@ def plan(
 
 
 class _NormalStream:
-    """Standard normal rows ``[k, d]`` from ``rng``, drawn in blocks.
+    """Standard normal rows ``[k, d]`` from ``rng`` times ``scale``, drawn in blocks.
 
     numpy's generators give the same normals however the draws are chunked, so a block of
     256 rows served ``k`` at a time is exactly the sequence of ``k``-row draws, without a
@@ -413,7 +413,7 @@ def _evaluate_next(
     A non-terminal state with no macro gets no continuation, like a terminal one.
     """
     k = len(outcome.next_states)
-    macros: List[Optional[List[Any]]] = [None] * k
+    macros: List[Optional[Sequence[Any]]] = [None] * k
     priors: List[Optional[np.ndarray]] = [None] * k
     best = np.zeros(k)
     live = []

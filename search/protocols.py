@@ -88,7 +88,10 @@ class MacroGame(Protocol):
     def macros(self, state: Any) -> Sequence[Any]:
         """The macro actions ``Omega(state)`` available in ``state`` (may be empty only for
         states the game also reports as terminal). Their order is their index everywhere in
-        the search record, and ties are broken towards the lowest index."""
+        the search record, and ties are broken towards the lowest index. A Sequence is kept
+        as it is (a lazy one stays unbuilt unless the evaluator reads it) and handed to the
+        evaluator; another iterable is made a list. The search does not modify it, and the
+        evaluator must not either."""
         ...
 
     def simulate(self, state: Any, macro: Any, micros: np.ndarray) -> SimulateResult:
@@ -103,7 +106,8 @@ class MacroGame(Protocol):
             ``(next_states, rewards, terminal)``: a sequence of ``K`` states, float ``[K]``
             rewards and bool ``[K]`` terminal flags, row ``i`` being the outcome of
             ``micros[i]``. The search calls this once per macro per batch (or, when the game
-            also has ``simulate_batch``, not at all), so vectorise it.
+            also has ``simulate_batch``, not at all), so vectorise it. The search keeps the
+            returned list of states: return a new one each call.
         """
         ...
 

@@ -74,7 +74,8 @@ def anytime_margin(sd: float, n: int, alpha: float = 0.05, rho: float = 1.0) -> 
 
 
 class RenewalRule:
-    """State of Algorithm 1. Feed it trial values in trial order with ``update``.
+    """State of Algorithm 1. Feed it trial values in trial order: one with ``update``, a
+    batch with ``feed``.
 
     Attributes:
         l: trials seen so far (the paper's ``l``).
