@@ -74,3 +74,23 @@ def test_which_launches_run_serialised():
     assert serial_launch(1, cpu2) and not serial_launch(2, cpu2)
     assert serial_launch(64, dict(cpu2, threads=1))
     assert not serial_launch(1, dict(cpu2, arch="cuda"))
+
+
+def test_simulate_shots_launches_the_instance_serial_launch_picks(monkeypatch, random_batch):
+    import ninepool_ti.physics.simulate as kernel_module
+    from ninepool_ti import runtime
+    from ninepool_ti.shots import serial_launch
+
+    seen = []
+    real = kernel_module.simulate_kernel
+
+    def spy(*args):
+        seen.append(args[-1])
+        return real(*args)
+
+    monkeypatch.setattr(kernel_module, "simulate_kernel", spy)
+    balls, on, act = random_batch
+    for n in (1, 2, 64):
+        simulate_shots(balls[:n], on[:n], act[:n])
+    assert seen == [serial_launch(n, runtime.current()) for n in (1, 2, 64)]
+    assert seen[0] is True

@@ -167,6 +167,19 @@ def test_terminal_trials_have_no_continuation():
     assert d.macro_index == 1 and d.value == pytest.approx(0.91)
 
 
+def test_terminal_trials_have_no_continuation_at_depth_two():
+    # The second level searches from 'mid' only; a terminal trial (macro 0) or one reaching a
+    # state without macros (macro 2) is worth its reward alone, though the evaluator would
+    # rate 'end' and 'dead' at 5.
+    evaluator = CountingEvaluator(q_table={"end": 5.0, "mid": 0.9, "dead": 5.0})
+    config = SearchConfig(max_steps=5, gamma=0.9, depth=2, depth2_trials=4, batch_size=4)
+    d = plan(_ContinuationGame(), evaluator, "s0", config, rng=0)
+    trials = d.trials
+    for macro, value in ((0, 0.3), (2, 0.2)):
+        assert np.all(trials.value[trials.macro_index == macro] == value)
+    assert np.all(trials.value[trials.macro_index == 1] > 0.1)  # 'mid' has a continuation
+
+
 def test_evaluator_is_batched_over_the_next_states_of_a_batch():
     evaluator = CountingEvaluator(q_table={"mid": 0.9})
     d = plan(_ContinuationGame(), evaluator, "s0", SearchConfig(batch_size=16), rng=0)
