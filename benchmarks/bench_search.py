@@ -42,7 +42,8 @@ class Clock:
 
 class NullGame:
     """8 macros, 5-d micros; a trial costs nothing: reward tanh(micro 0), and about 15% of
-    rows (micro 1 above 0.7) reach a non-terminal next state, like a legal pot."""
+    rows reach a non-terminal next state, like a legal pot (micro 1 is 0.3 N(0, 1) around
+    the policy's 0, and P(0.3 z > 0.31) = 15%)."""
 
     def __init__(self):
         from search import MicroSpace
@@ -55,7 +56,7 @@ class NullGame:
 
     def simulate_batch(self, state, macros, micros):
         k = len(micros)
-        return [state] * k, np.tanh(micros[:, 0]), micros[:, 1] < 0.7
+        return [state] * k, np.tanh(micros[:, 0]), micros[:, 1] < 0.31
 
     def simulate(self, state, macro, micros):
         return self.simulate_batch(state, [macro] * len(micros), micros)
@@ -78,6 +79,8 @@ def main():
     ap.add_argument("--max-steps", type=int, default=200)
     ap.add_argument("--repeats", type=int, default=3, help="runs per K (the median is shown)")
     args = ap.parse_args()
+    if args.repeats < 1:
+        ap.error("--repeats must be at least 1")
 
     import ninepool_ti.adapter as adapter
     from ninepool_ti import make_table
@@ -101,6 +104,14 @@ def main():
     for s in (1, SERIAL_MAX_STATES + 1):
         lay = np.repeat(states[0].balls[None], s, 0)
         macros_batch(lay, np.repeat(states[0].on_table[None], s, 0), table, backend="kernel")
+    # ... and both physics instances (a single shot runs serialised: shots.serial_launch).
+    for n in (1, 8):
+        adapter.simulate_shots(
+            np.repeat(states[0].balls[None], n, 0),
+            np.repeat(states[0].on_table[None], n, 0),
+            np.tile([[2.0, 0.0, 0.0, 0.0, 0.0]], (n, 1)),
+            table=table,
+        )
     warm = adapter.NineBall(table)
     plan(
         warm,
@@ -185,7 +196,10 @@ def main():
     for s in aim["numpy"]:
         a, b = aim["numpy"][s], aim["kernel"][s]
         print(f"{s:>5} {a:>9,.0f} {b:>9,.0f} {b / a:>5.1f}x")
-    print(f"Nine-ball decisions, median of {args.repeats} runs (shares of decision time):")
+    print(
+        f"Nine-ball decisions, median of {args.repeats} runs, column by column (so a row's "
+        "shares need not sum to 100%):"
+    )
     print(
         f"{'K':>3} {'dec/s':>7} {'trials':>7} {'ms/dec':>8} {'physics':>8} {'omega':>6} "
         f"{'rules+':>6} {'eval':>6} {'planner':>8} {'us/trial':>8} {'null game':>9}"
