@@ -404,29 +404,33 @@ def _macros_kernel(balls, on, table, R, kinds, max_per_state, lazy=False):
     si, ci = np.nonzero(ok)
     pts = path[si, ci]  # [n, 6, 2]
     v = pts[:, 1:] - pts[:, :-1]  # [n, 5, 2] segment vectors
-    kind_of, pocket, via, npts, aim, obj, far, pen = (a[ci] for a in _KERNEL_CANDIDATES)
+    cand = _KERNEL_CANDIDATES[ci]  # [n, 7] kind, pocket, via, npts, aim, obj, far
+    kind_of, obj, far = cand[:, 0], cand[:, 5], cand[:, 6]
+    # Segment lengths and unit vectors, as _cut's _unit computes them for one segment (the
+    # same numbers in, the same numbers out).
+    norm = np.linalg.norm(v, axis=-1)  # [n, 5]
+    u = v / np.maximum(norm, 1e-15)[..., None]
     # Per kind (see macros_batch), the cut is between the cue ball's last leg (segment aim)
     # and the object ball's first (segment obj); a combination also cuts the partner
     # (segments 2 and 4) and is rated by the worse cut.
     r = np.arange(len(ci))
-    cut = _cut(v[r, aim], v[r, obj])
-    cut2 = _cut(v[:, 2], v[:, 4])  # a combination's partner cut (unused for other kinds)
+    cut = _cut_of_units(u[r, cand[:, 4]], u[r, obj])
+    cut2 = _cut_of_units(u[:, 2], u[:, 4])  # a combination's partner cut (unused otherwise)
     # The kernel tested the cut limits with a little slack; the exact test is numpy's.
-    limit = np.array([MAX_CUT_DEG, MAX_CUT_DEG, KICK_MAX_CUT_DEG, COMBO_MAX_CUTS_DEG[0]])
-    keep = (cut < limit[kind_of]) & ((kind_of != 3) | (cut2 < COMBO_MAX_CUTS_DEG[1]))
+    keep = (cut < _KERNEL_CUT_LIMIT[kind_of]) & ((kind_of != 3) | (cut2 < COMBO_MAX_CUTS_DEG[1]))
     if not keep.all():
-        si, pts, v, cut, cut2, kind_of, pocket, via, npts, obj, far, pen = (
-            a[keep] for a in (si, pts, v, cut, cut2, kind_of, pocket, via, npts, obj, far, pen)
+        si, ci, pts, v, norm, cand, cut, cut2 = (
+            a[keep] for a in (si, ci, pts, v, norm, cand, cut, cut2)
         )
+        kind_of, obj, far = cand[:, 0], cand[:, 5], cand[:, 6]
         r = np.arange(len(si))
     worst = np.where(kind_of == 3, np.maximum(cut, cut2), cut)
     # d_obj is segment obj plus, for banks and combinations, segment far (x + 0.0 is x, so
     # the sums match numpy's to the bit).
-    norm = np.linalg.norm(v, axis=-1)  # [n, 5]
     d_cue = norm[:, 0] + np.where(kind_of == 2, norm[:, 1], 0.0)
     d_obj = norm[r, obj] + np.where(far >= 0, norm[r, far], 0.0)
-    diff = pen * _difficulty(d_cue, d_obj, worst, _tolerance(table, R)[pocket])
-    phi = _angle(v[:, 0])
+    tol = _tolerance(table, R)[cand[:, 1]]
+    diff = _KERNEL_PENALTY[ci] * _difficulty(d_cue, d_obj, worst, tol)
     # Easiest first within each state; lexsort is stable, so ties keep candidate order.
     order = np.lexsort((diff, si))
     si = si[order]
@@ -436,9 +440,7 @@ def _macros_kernel(balls, on, table, R, kinds, max_per_state, lazy=False):
         order = order[rank < max_per_state]
         si = si[rank < max_per_state]
     start = np.searchsorted(si, np.arange(S + 1))
-    cols = _Columns(
-        pts[order], *(a[order] for a in (kind_of, pocket, via, npts, phi, cut, d_cue, d_obj, diff))
-    )
+    cols = _Columns(order, diff[order], pts, v[:, 0], cand, cut, d_cue, d_obj)
     out = [[] for _ in range(S)]
     for s in np.nonzero(tb >= 0)[0].tolist():
         lo, hi = int(start[s]), int(start[s + 1])
@@ -450,30 +452,51 @@ def _macros_kernel(balls, on, table, R, kinds, max_per_state, lazy=False):
     return out
 
 
+def _cut_of_units(a, o):
+    """``_cut`` of two unit vectors (the same clip, arccos and degrees)."""
+    c = np.clip((a * o).sum(-1), -1.0, 1.0)
+    return np.degrees(np.arccos(c))
+
+
 class _Columns:
-    """The kernel path's feasible macros of a whole batch as arrays, grouped by state and
-    easiest first within a state: path points [n, 6, 2], then per macro [n] its kind index,
-    pocket, partner, path length, phi, cut, d_cue, d_obj and difficulty."""
+    """The kernel path's feasible macros of a whole batch, grouped by state and easiest first
+    within a state: ``difficulty`` [m] in that order; the rest (path points, first aim
+    segment, candidate table rows, cut, d_cue, d_obj, all [n] in candidate order, ``order``
+    [m] picking the kept rows) is put in that order only when a Macro is first built."""
 
-    __slots__ = ("pts", "arrays", "_lists")
+    __slots__ = ("difficulty", "_raw", "_lists", "_pts")
 
-    def __init__(self, pts, *arrays):
-        self.pts = pts
-        self.arrays = arrays
-        for a in (pts, *arrays):
-            a.flags.writeable = False  # shared by the batch's sets: read only
+    def __init__(self, order, difficulty, *raw):
+        self.difficulty = difficulty
+        difficulty.flags.writeable = False  # shared by the batch's sets: read only
+        self._raw = (order, *raw)
         self._lists = None
-
-    @property
-    def difficulty(self) -> np.ndarray:
-        return self.arrays[8]
+        self._pts = None
 
     def macros(self, lo: int, hi: int, target: int) -> list:
         """Macro objects of rows lo..hi-1 (Python numbers: one tolist for the whole batch)."""
         if self._lists is None:
-            self._lists = [a.tolist() for a in self.arrays]
+            order, pts, v0, cand, cut, d_cue, d_obj = self._raw
+            self._pts = pts[order]
+            c = cand[order]
+            phi = _angle(v0[order])
+            self._lists = [
+                a.tolist()
+                for a in (
+                    c[:, 0],
+                    c[:, 1],
+                    c[:, 2],
+                    c[:, 3],
+                    phi,
+                    cut[order],
+                    d_cue[order],
+                    d_obj[order],
+                    self.difficulty,
+                )
+            ]
+            self._raw = None
         kd, pw, vw, nw, ph, cu, dc, do, df = self._lists
-        pts = self.pts
+        pts = self._pts
         return [
             Macro(
                 _KERNEL_KINDS[kd[i]],
@@ -542,22 +565,25 @@ def difficulties(macros) -> np.ndarray:
 
 
 def _kernel_candidates():
-    """Per aim_kernel candidate: kind index, pocket, combination partner (-1), path length,
-    and the segments and penalty its difficulty is computed from."""
+    """Per aim_kernel candidate [108, 7] int: kind index, pocket, combination partner (-1),
+    path length, and the segments its difficulty is computed from (path point i -> i + 1):
+    the cue ball's last leg, the object ball's first, the object ball's second (-1: none);
+    and [108] its difficulty penalty."""
     c = np.arange(108)
     kind_of = np.select([c < 6, c < 30, c < 54], [0, 1, 2], 3)
     blk = c - np.array([0, 6, 30, 54])[kind_of]
     via = np.where(kind_of == 3, blk // 6 + 1, -1)
-    # Segments (path point i -> i + 1) of the cue ball's last leg, the object ball's first,
-    # the object ball's second (-1: none), and the difficulty penalty, by kind.
     aim = np.array([0, 0, 1, 0])[kind_of]
     obj = np.array([2, 2, 3, 2])[kind_of]
     far = np.array([-1, 3, -1, 4])[kind_of]
+    npts = np.array([4, 5, 5, 6])[kind_of]
     pen = np.array([1.0, BANK_PENALTY, KICK_PENALTY, COMBO_PENALTY])[kind_of]
-    return kind_of, blk % 6, via, np.array([4, 5, 5, 6])[kind_of], aim, obj, far, pen
+    return np.stack([kind_of, blk % 6, via, npts, aim, obj, far], axis=1), pen
 
 
-_KERNEL_CANDIDATES = _kernel_candidates()
+_KERNEL_CANDIDATES, _KERNEL_PENALTY = _kernel_candidates()
+# The cut limit of each kind index (a combination's first cut; its second is tested apart).
+_KERNEL_CUT_LIMIT = np.array([MAX_CUT_DEG, MAX_CUT_DEG, KICK_MAX_CUT_DEG, COMBO_MAX_CUTS_DEG[0]])
 
 
 def safe_macros(balls, on, target, table, R):
