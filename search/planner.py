@@ -220,7 +220,9 @@ def plan(
                 first = np.unique(macro_index[rows], return_index=True)[1]
                 noise = noise.copy()
                 noise[rows[first]] = 0.0
-        micros = space.clip(policy[macro_index] + noise)
+        micros = policy[macro_index]  # a fresh array (a gather): clipped in place
+        micros += noise
+        space.clip(micros, out=micros)
         outcome = _simulate_grouped(game, state, macros, macro_index, micros, stats)
         next_values = _evaluate_next(game, evaluator, outcome, stats)
         if depth2:
@@ -240,7 +242,8 @@ def plan(
         # The renewal rule takes the values in trial order and says how many rows are kept
         # (k was capped above, so max_trials can only be reached on the last row).
         first_trial = rule.l + 1
-        kept, verdict = rule.feed(values.tolist())
+        value_list = values.tolist()
+        kept, verdict = rule.feed(value_list)
         if verdict is Verdict.STOP:
             stopped_by = STOPPED_BY_RENEWAL
         elif max_trials is not None and rule.l >= max_trials:
@@ -249,20 +252,33 @@ def plan(
         # they are dropped.
         stats.discarded_trials += k - kept
         rewards, terminal, next_states = outcome.rewards, outcome.terminal, outcome.next_states
-        if kept < k:
-            macro_index, micros, rewards, terminal, values = (
-                a[:kept] for a in (macro_index, micros, rewards, terminal, values)
+        if kept == 1:  # the paper's K = 1: one row, on Python numbers
+            children = (
+                tree.add_child(
+                    first_sub + macro_index.item(0),
+                    micros[0],
+                    rewards.item(0),
+                    terminal.item(0),
+                    value_list[0],
+                    next_states[0],
+                    trial=first_trial,
+                ),
             )
-            next_states = next_states[:kept]
-        children = tree.add_children(
-            macro_index + first_sub,  # the root's sub-node ids
-            micros,
-            rewards,
-            terminal,
-            values,
-            next_states,
-            np.arange(first_trial, first_trial + kept),
-        )
+        else:
+            if kept < k:
+                macro_index, micros, rewards, terminal, values = (
+                    a[:kept] for a in (macro_index, micros, rewards, terminal, values)
+                )
+                next_states = next_states[:kept]
+            children = tree.add_children(
+                macro_index + first_sub,  # the root's sub-node ids
+                micros,
+                rewards,
+                terminal,
+                values,
+                next_states,
+                np.arange(first_trial, first_trial + kept),
+            )
         if second is not None:
             for j in range(kept):
                 if second[j] is not None:

@@ -69,10 +69,10 @@ class MicroSpace:
         """``d``, the number of micro dimensions."""
         return int(self.low.shape[0])
 
-    def clip(self, micros: np.ndarray) -> np.ndarray:
-        """Clip micros ``[..., d]`` into ``[low, high]`` (returns a new array)."""
+    def clip(self, micros: np.ndarray, out: np.ndarray | None = None) -> np.ndarray:
+        """Clip micros ``[..., d]`` into ``[low, high]``: a new array, or into ``out``."""
         # np.minimum / np.maximum: np.clip's dispatch costs more than the clipping here.
-        return np.minimum(np.maximum(micros, self.low), self.high)
+        return np.minimum(np.maximum(micros, self.low, out=out), self.high, out=out)
 
 
 @runtime_checkable

@@ -251,6 +251,10 @@ def test_micros_are_clipped_to_the_bounds():
     d = plan(SequenceGame(SCRIPT), evaluator, "s0", SearchConfig(max_steps=50), rng=1)
     assert d.trials.micro.max() == 1.0  # many proposals above the bound, clipped to it
     assert d.trials.micro.min() >= -1.0
+    x = np.array([[-3.0], [0.5], [2.0]])
+    np.testing.assert_array_equal(ONE_DIM.clip(x), [[-1.0], [0.5], [1.0]])
+    assert x[0, 0] == -3.0  # a new array by default ...
+    assert ONE_DIM.clip(x, out=x) is x and x[2, 0] == 1.0  # ... or in place
 
 
 def test_unvisited_macro_keeps_its_prior_and_a_star_without_child_plays_the_policy():
