@@ -30,7 +30,8 @@ class MicroSpace:
 
     It lives on the game (``MacroGame.micro_space``) because the bounds are physical limits
     of the game (e.g. the cue's top speed), not a tuning knob of the search. Every proposed
-    micro is ``clip(pi(s, A) + sigma * N(0, I), low, high)``.
+    micro is ``clip(pi(s, A) + sigma * N(0, I), low, high)``; the planner calls
+    ``clip(micros, out=micros)``, so a subclass that overrides ``clip`` keeps ``out``.
 
     Attributes:
         low: float ``[d]``, lower bound of each micro dimension.
