@@ -104,7 +104,7 @@ def main():
     for s in (1, SERIAL_MAX_STATES + 1):
         lay = np.repeat(states[0].balls[None], s, 0)
         macros_batch(lay, np.repeat(states[0].on_table[None], s, 0), table, backend="kernel")
-    # ... and both physics instances (a single shot runs serialised: shots.serial_launch).
+    # ... and both physics instances (a single shot runs serialised: runtime.serial_launch).
     for n in (1, 8):
         adapter.simulate_shots(
             np.repeat(states[0].balls[None], n, 0),

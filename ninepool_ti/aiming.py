@@ -393,10 +393,7 @@ def _macros_kernel(balls, on, table, R, kinds, max_per_state, lazy=False):
     out_k = np.zeros((max(S, 1), K.N_CAND, K.O_SIZE))
     if S:
         inp = np.concatenate([balls.reshape(S, 20), on, tb[:, None]], axis=1).astype(np.float64)
-        # Few states, or any number with one thread, run serialised on the CPU (on a GPU a
-        # serial loop would be one thread).
-        now = runtime.current()
-        serial = now["arch"] == "cpu" and (S <= K.SERIAL_MAX_STATES or now["threads"] == 1)
+        serial = runtime.serial_launch(S, runtime.current(), K.SERIAL_MAX_STATES)
         K.omega_kernel(np.ascontiguousarray(inp), env, out_k, serial)
     ok = out_k[:S, :, K.O_OK] > 0.5
     path = out_k[:S, :, K.O_PATH :].reshape(S, K.N_CAND, K.N_PATH, 2)

@@ -167,18 +167,6 @@ def validate(
         )
 
 
-def serial_launch(n: int, now: dict) -> bool:
-    """Whether a launch of ``n`` shots runs serialised on the calling thread: on the CPU for
-    a single shot, or for any batch where Taichi has one thread. Measured on 2 cores: a
-    parallel CPU launch costs about 110 us more than a serial one, and the Python that runs
-    after it is slower too (the search's bookkeeping took 2.4x as long after a parallel
-    launch as after a serial one; docs/search.md). The serial variant is a second compiled
-    instance of the same kernel body, so a shot's result does not depend on which ran it
-    (tests/test_determinism.py: a shot alone against the same shot in a batch of 8192, and
-    1 thread against 2)."""
-    return now["arch"] == "cpu" and (n == 1 or now["threads"] == 1)
-
-
 def simulate_shots(
     balls,
     on_table,
@@ -261,7 +249,7 @@ def simulate_shots(
             tr_s,
             tr_e,
             int(trace),
-            serial_launch(n, now),
+            runtime.serial_launch(n, now),
         )
     s = slice(0, n)
     tr = None

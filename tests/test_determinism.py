@@ -68,18 +68,19 @@ def test_one_thread_equals_two_threads(tmp_path, breaks_batch):
 def test_which_launches_run_serialised():
     # A single shot, or any batch in a one-thread process, runs on the calling thread; a
     # batch on several threads, and anything on CUDA, runs in parallel.
-    from ninepool_ti.shots import serial_launch
+    from ninepool_ti.runtime import serial_launch
 
     cpu2 = {"arch": "cpu", "fp": "f64", "threads": 2}
     assert serial_launch(1, cpu2) and not serial_launch(2, cpu2)
     assert serial_launch(64, dict(cpu2, threads=1))
     assert not serial_launch(1, dict(cpu2, arch="cuda"))
+    assert serial_launch(12, cpu2, max_serial=12) and not serial_launch(13, cpu2, max_serial=12)
 
 
 def test_simulate_shots_launches_the_instance_serial_launch_picks(monkeypatch, random_batch):
     import ninepool_ti.physics.simulate as kernel_module
     from ninepool_ti import runtime
-    from ninepool_ti.shots import serial_launch
+    from ninepool_ti.runtime import serial_launch
 
     seen = []
     real = kernel_module.simulate_kernel

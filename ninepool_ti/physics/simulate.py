@@ -58,7 +58,7 @@ def simulate_kernel(
     tr_s: ti.types.ndarray(),  # [N, M, 10, 8] trace: ball states after each event
     tr_e: ti.types.ndarray(),  # [N, M, 3] i32 trace: event kind, ball, other
     trace: ti.i32,
-    serial: ti.template(),  # run on the calling thread (shots.serial_launch says when)
+    serial: ti.template(),  # run on the calling thread (runtime.serial_launch says when)
 ):
     ti.loop_config(serialize=serial)
     for n in range(inp.shape[0]):
