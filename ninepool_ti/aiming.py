@@ -116,13 +116,19 @@ def _angle(v):
     return np.degrees(np.arctan2(v[..., 1], v[..., 0])) % 360.0
 
 
-def _unit(v):
-    n = np.linalg.norm(v, axis=-1, keepdims=True)
+def _unit(v, norm=None):
+    """v [..., 2] over its length (``norm`` [...], when the caller has it already)."""
+    n = np.linalg.norm(v, axis=-1, keepdims=True) if norm is None else norm[..., None]
     return v / np.maximum(n, 1e-15)
 
 
 def _cut(aim_dir, obj_dir):
-    c = np.clip((_unit(aim_dir) * _unit(obj_dir)).sum(-1), -1.0, 1.0)
+    return _cut_of_units(_unit(aim_dir), _unit(obj_dir))
+
+
+def _cut_of_units(a, o):
+    """The cut angle (deg) between two unit vectors [..., 2]."""
+    c = np.clip((a * o).sum(-1), -1.0, 1.0)
     return np.degrees(np.arccos(c))
 
 
@@ -403,10 +409,10 @@ def _macros_kernel(balls, on, table, R, kinds, max_per_state, lazy=False):
     v = pts[:, 1:] - pts[:, :-1]  # [n, 5, 2] segment vectors
     cand = _KERNEL_CANDIDATES[ci]  # [n, 7] kind, pocket, via, npts, aim, obj, far
     kind_of, obj, far = cand[:, 0], cand[:, 5], cand[:, 6]
-    # Segment lengths and unit vectors, as _cut's _unit computes them for one segment (the
-    # same numbers in, the same numbers out).
+    # Segment lengths, and unit vectors from them: _unit on the segments' own numbers, so
+    # the cuts below are _cut's to the bit.
     norm = np.linalg.norm(v, axis=-1)  # [n, 5]
-    u = v / np.maximum(norm, 1e-15)[..., None]
+    u = _unit(v, norm)
     # Per kind (see macros_batch), the cut is between the cue ball's last leg (segment aim)
     # and the object ball's first (segment obj); a combination also cuts the partner
     # (segments 2 and 4) and is rated by the worse cut.
@@ -447,12 +453,6 @@ def _macros_kernel(balls, on, table, R, kinds, max_per_state, lazy=False):
         ms = MacroSet(cols, lo, hi, int(tb[s]))
         out[s] = ms if lazy else ms._list()
     return out
-
-
-def _cut_of_units(a, o):
-    """``_cut`` of two unit vectors (the same clip, arccos and degrees)."""
-    c = np.clip((a * o).sum(-1), -1.0, 1.0)
-    return np.degrees(np.arccos(c))
 
 
 class _Columns:
