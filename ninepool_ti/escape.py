@@ -43,22 +43,12 @@ def with_sweeps(omega: list, balls, on_table, table: Table, params=DEFAULT):
     return found + list(omega), simulated
 
 
-def sweep_macros(
-    balls,
-    on_table,
-    table: Table,
-    step_deg: float = STEP_DEG,
-    speeds=SPEEDS,
-    max_macros: int = 4,
-    min_separation_deg: float = 1.0,
-    params=DEFAULT,
-) -> list:
+def sweep_macros(balls, on_table, table: Table, **options) -> list:
     """Up to ``max_macros`` "sweep" macros for one state (balls [10, 2], on_table [10]): the
     legal pots among ``360 / step_deg x len(speeds)`` simulated centre-ball shots, the widest
-    windows first, at least ``min_separation_deg`` apart. Empty when nothing pots."""
-    return _sweep(balls, on_table, table, step_deg, speeds, max_macros, min_separation_deg, params)[
-        0
-    ]
+    windows first, at least ``min_separation_deg`` apart. Empty when nothing pots. The
+    options and their defaults are ``_sweep``'s."""
+    return _sweep(balls, on_table, table, **options)[0]
 
 
 def _sweep(
