@@ -242,8 +242,7 @@ def plan(
         # The renewal rule takes the values in trial order and says how many rows are kept
         # (k was capped above, so max_trials can only be reached on the last row).
         first_trial = rule.l + 1
-        value_list = values.tolist()
-        kept, verdict = rule.feed(value_list)
+        kept, verdict = rule.feed(values.tolist())
         if verdict is Verdict.STOP:
             stopped_by = STOPPED_BY_RENEWAL
         elif max_trials is not None and rule.l >= max_trials:
@@ -252,33 +251,21 @@ def plan(
         # they are dropped.
         stats.discarded_trials += k - kept
         rewards, terminal, next_states = outcome.rewards, outcome.terminal, outcome.next_states
-        if kept == 1:  # the paper's K = 1: one row, on Python numbers
-            children = (
-                tree.add_child(
-                    first_sub + macro_index.item(0),
-                    micros[0],
-                    rewards.item(0),
-                    terminal.item(0),
-                    value_list[0],
-                    next_states[0],
-                    trial=first_trial,
-                ),
+        if kept < k:
+            macro_index, micros, rewards, terminal, values = (
+                a[:kept] for a in (macro_index, micros, rewards, terminal, values)
             )
-        else:
-            if kept < k:
-                macro_index, micros, rewards, terminal, values = (
-                    a[:kept] for a in (macro_index, micros, rewards, terminal, values)
-                )
-                next_states = next_states[:kept]
-            children = tree.add_children(
-                macro_index + first_sub,  # the root's sub-node ids
-                micros,
-                rewards,
-                terminal,
-                values,
-                next_states,
-                np.arange(first_trial, first_trial + kept),
-            )
+            next_states = next_states[:kept]
+        # (A single row goes through Tree.add_child inside add_children.)
+        children = tree.add_children(
+            macro_index + first_sub,  # the root's sub-node ids
+            micros,
+            rewards,
+            terminal,
+            values,
+            next_states,
+            np.arange(first_trial, first_trial + kept),
+        )
         if second is not None:
             for j in range(kept):
                 if second[j] is not None:
