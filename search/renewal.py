@@ -153,7 +153,12 @@ class RenewalRule:
         if self.stop_trial is not None:
             raise RuntimeError("the renewal rule already stopped")
         l, l_star, q_star, mean, m2 = self.l, self.l_star, self.q_star, self._mean, self._m2
-        margin, max_steps, isfinite = self.margin, self.max_steps, math.isfinite
+        margin, max_steps, isfinite, sqrt = self.margin, self.max_steps, math.isfinite, math.sqrt
+        # _sample_sd and the paper's t-test margin inline (the same expressions as those
+        # functions, so the same doubles): two calls per value cost more than the arithmetic.
+        # A subclass that overrides margin gets its own margin called.
+        inline = self.stopping == STOPPING_TTEST and type(self).margin is RenewalRule.margin
+        t_multiplier = self.t_multiplier if inline else None
         verdict, used = Verdict.CONTINUE, 0
         try:
             for q in values:
@@ -166,7 +171,12 @@ class RenewalRule:
                 delta = q - mean
                 mean += delta / n
                 m2 += delta * (q - mean)
-                if q - q_star > margin(_sample_sd(m2, n), n):
+                sd = sqrt(max(m2, 0.0) / (n - 1)) if n > 1 else 0.0
+                if t_multiplier is None:
+                    bound = margin(sd, n)
+                else:
+                    bound = t_multiplier * sd / sqrt(n)
+                if q - q_star > bound:
                     q_star, l_star = q, l
                     self.refreshes.append(l)
                     # The new window {Q_i : l* < i <= l} is empty.

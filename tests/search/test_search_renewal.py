@@ -64,6 +64,35 @@ def test_a_bad_value_in_a_chunk_leaves_the_trials_before_it():
         assert rule.update(q) is verdict
 
 
+def test_feed_gives_what_the_margin_method_gives_to_the_bit():
+    # feed computes the t-test margin inline; a rule whose margin is the method (as a
+    # subclass overriding it gets) must take the same decisions on the same values.
+    calls = []
+
+    class ByMethod(RenewalRule):
+        def margin(self, sd, n):
+            calls.append(n)
+            return ttest_margin(sd, n, self.t_multiplier)
+
+    rng = np.random.default_rng(3)
+    for case in range(200):
+        steps, mult = int(rng.integers(2, 30)), float(rng.choice([0.0, 1.0, 2.0, 3.5]))
+        values = np.round(rng.normal(size=400), int(rng.integers(1, 4)))  # ties included
+        a, b = RenewalRule(steps, mult), ByMethod(steps, mult)
+        for chunk in np.array_split(values, 7):
+            if a.stop_trial is None:
+                assert a.feed(chunk.tolist()) == b.feed(chunk.tolist()), case
+        assert (a.l, a.l_star, a.q_star, a.refreshes, a.stop_trial) == (
+            b.l,
+            b.l_star,
+            b.q_star,
+            b.refreshes,
+            b.stop_trial,
+        ), case
+        assert a._m2 == b._m2 and a._mean == b._mean
+    assert len(calls) > 1000  # the override was used
+
+
 def test_margin_on_the_worked_window():
     rule = RenewalRule(max_steps=10)
     for q in (1.0, -0.5, -0.2, 0.1):  # refresh on 1.0, then a window of three
