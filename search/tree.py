@@ -41,14 +41,17 @@ _INITIAL_CAPACITY = 16
 _GROWTH_FACTOR = 2
 
 
-def _grow(array: np.ndarray, needed: int) -> np.ndarray:
-    """``array`` with a first dimension of at least ``needed`` (doubling), contents kept."""
+def _grow(array: np.ndarray, needed: int, fill=0) -> np.ndarray:
+    """``array`` with a first dimension of at least ``needed`` (doubling), contents kept and
+    new rows set to ``fill``."""
     capacity = array.shape[0]
     if needed <= capacity:
         return array
     new_capacity = max(needed, capacity * _GROWTH_FACTOR, _INITIAL_CAPACITY)
     grown = np.zeros((new_capacity,) + array.shape[1:], dtype=array.dtype)
     grown[:capacity] = array
+    if fill != 0:
+        grown[capacity:] = fill
     return grown
 
 
@@ -199,11 +202,12 @@ class Tree:
         """
         if not 0 <= sub < self.num_subs:
             raise IndexError(f"no sub-node {sub}")
-        child = self._append_children(sub, micro, reward, terminal, value, [next_state], trial)
-        if self.sub_visits[sub] == 0 or value > self.sub_value[sub]:
+        child = self._append_children(sub, micro, reward, terminal, value, (next_state,), trial)
+        visits = self.sub_visits[sub]
+        if visits == 0 or value > self.sub_value[sub]:
             self.sub_value[sub] = value
             self.sub_best_child[sub] = child
-        self.sub_visits[sub] += 1
+        self.sub_visits[sub] = visits + 1
         return child
 
     def add_children(
@@ -224,23 +228,25 @@ class Tree:
         subs = np.asarray(subs, dtype=np.int64)
         b = len(subs)
         if b == 1:  # the paper's K = 1: one row is cheaper through add_child
+            # (numpy scalars as they are: add_child stores and compares them like floats.)
             child = self.add_child(
                 subs.item(0),
                 micros[0],
-                float(rewards[0]),
-                bool(terminal[0]),
-                float(values[0]),
+                rewards[0],
+                terminal[0],
+                values[0],
                 next_states[0],
-                trial=int(trials[0]),
+                trials[0],
             )
-            return np.array([child])
+            return np.arange(child, child + 1)
         bad = subs[(subs < 0) | (subs >= self.num_subs)]
         if len(bad):
             raise IndexError(f"no sub-node {int(bad[0])}")
         first = self._append_children(subs, micros, rewards, terminal, values, next_states, trials)
         # Sub-node values in row order on Python floats (max, first child replaces the prior).
         vis, val, best = {}, {}, {}
-        for i, (sub, v) in enumerate(zip(subs.tolist(), np.asarray(values, float).tolist())):
+        values = values.tolist() if isinstance(values, np.ndarray) else list(map(float, values))
+        for i, (sub, v) in enumerate(zip(subs.tolist(), values)):
             if sub not in vis:
                 vis[sub] = int(self.sub_visits[sub])
                 val[sub] = float(self.sub_value[sub])
@@ -259,7 +265,8 @@ class Tree:
         one value for a single row); returns the first new id. Sub-nodes are not updated."""
         first = self.num_children
         b = len(next_states)
-        self._reserve_children(first + b)
+        if first + b > len(self.child_sub):  # rare: capacity doubles when full
+            self._reserve_children(first + b)
         # One row (only add_child writes one: add_children hands it single rows) is written by
         # index; a one-row slice assignment costs several times more.
         rows = first if b == 1 else slice(first, first + b)
@@ -269,23 +276,19 @@ class Tree:
         self.child_terminal[rows] = terminal
         self.child_value[rows] = values
         self.child_trial[rows] = trials
-        self.child_next_node[rows] = UNEXPANDED
+        # (child_next_node: new rows are UNEXPANDED already, see _reserve_children.)
         self.child_next_state.extend(next_states)
         self.num_children = first + b
         return first
 
     def shrink(self) -> "Tree":
         """Trim every array to its count (in place); returns ``self``."""
-        for name, count in (
-            ("node_", self.num_nodes),
-            ("sub_", self.num_subs),
-            ("child_", self.num_children),
-        ):
-            for field in dataclasses.fields(self):
-                if field.name.startswith(name):
-                    value = getattr(self, field.name)
-                    if isinstance(value, np.ndarray):
-                        setattr(self, field.name, value[:count].copy())
+        counts = {"node": self.num_nodes, "sub": self.num_subs, "child": self.num_children}
+        for field in dataclasses.fields(self):
+            value = getattr(self, field.name)
+            if isinstance(value, np.ndarray):  # every array field is node_, sub_ or child_
+                count = counts[field.name.split("_", 1)[0]]
+                setattr(self, field.name, value[:count].copy())
         return self
 
     # --- queries --------------------------------------------------------------------
@@ -329,8 +332,6 @@ class Tree:
             setattr(self, name, _grow(getattr(self, name), needed))
 
     def _reserve_children(self, needed: int) -> None:
-        if needed <= len(self.child_sub):
-            return  # the common case: capacity doubles when full, so growth is rare
         for name in (
             "child_sub",
             "child_micro",
@@ -338,6 +339,7 @@ class Tree:
             "child_terminal",
             "child_value",
             "child_trial",
-            "child_next_node",
         ):
             setattr(self, name, _grow(getattr(self, name), needed))
+        # A new child's next state is not expanded until add_node says so.
+        self.child_next_node = _grow(self.child_next_node, needed, fill=UNEXPANDED)

@@ -59,6 +59,8 @@ def test_growth_shrink_and_shapes():
     assert tree.node_parent_child.tolist() == [NO_PARENT, child]
     assert tree.node_depth.tolist() == [0, 1]
     assert tree.child_next_node[child] == 1 and tree.child_next_node[0] == UNEXPANDED
+    # Rows made by every growth (16 to 512) start unexpanded.
+    assert (np.delete(tree.child_next_node, child) == UNEXPANDED).all()
     for a in range(3):
         assert tree.sub_value[subs[a]] == values[a::3].max()
         assert tree.sub_visits[subs[a]] == 100
@@ -101,8 +103,15 @@ def test_add_children_is_add_child_row_by_row():
                 states[i],
                 trial=trial + i,
             )
+        # Values as an array or as a list of floats (what the planner hands over).
         ids = many.add_children(
-            subs, micros, values, terminal, values, states, np.arange(trial, trial + b)
+            subs,
+            micros,
+            values,
+            terminal,
+            values if b % 2 else values.tolist(),
+            states,
+            np.arange(trial, trial + b),
         )
         assert ids.tolist() == list(range(many.num_children - b, many.num_children))
         trial += b
