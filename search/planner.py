@@ -25,6 +25,7 @@ from __future__ import annotations
 
 import collections.abc
 import dataclasses
+import math
 from typing import Any, List, Optional, Sequence, Tuple, Union
 
 import numpy as np
@@ -139,7 +140,7 @@ class _NextValues:
 
     macros: List[Optional[Sequence[Any]]]  # [K] Omega(s') as the game gave it, or None
     priors: List[Optional[np.ndarray]]  # [K] Q(s', .) or None
-    best: np.ndarray  # [K] max_A' Q(s', A'), 0 where macros is None
+    best: List[float]  # [K] max_A' Q(s', A'), 0 where macros is None
 
 
 @dataclasses.dataclass
@@ -182,7 +183,7 @@ def plan(
         raise TypeError("game.micro_space must be a search.MicroSpace")
     if config.robust > 0 and not callable(getattr(game, "simulate_noisy", None)):
         raise TypeError("config.robust > 0 needs a game with simulate_noisy (NoisyMacroGame)")
-    root_rng, second_rng, robust_rng = _streams(rng)
+    root_rng, second_rng, robust_rng = _streams(rng, (True, config.depth == 2, config.robust > 0))
     root_noise = _NormalStream(root_rng, space.dim, scale=space.sigma)
     stats = SearchStats()
 
@@ -193,9 +194,10 @@ def plan(
     policy = _policy(evaluator, state, macros, space.dim, stats)
     tree = Tree.empty(space.dim)
     tree.add_node(state, macros, prior, policy)
-    root_subs = tree.subs_of(ROOT)
-    # The root's sub-nodes are contiguous: slices (views) read them without a gather.
-    root_rows = slice(int(root_subs[0]), int(root_subs[-1]) + 1)
+    # The root's sub-nodes are the tree's first ones, so a root macro's index is its
+    # sub-node id, and a slice (a view) reads them without a gather.
+    root_rows = slice(0, len(macros))
+    assert tree.node_first_sub[ROOT] == 0
 
     rule = RenewalRule.from_config(config)
     stopped_by = None
@@ -203,7 +205,7 @@ def plan(
     # every time is taken out of the objects first.
     batch_size, max_trials, alpha = config.batch_size, config.max_trials, config.alpha
     mean_first, gamma, depth2 = config.mean_first, config.gamma, config.depth == 2
-    first_sub = root_rows.start
+    simulate_batch = _batch_simulator(game)
     while stopped_by is None:
         k = batch_size
         if max_trials is not None:
@@ -220,29 +222,29 @@ def plan(
                 first = np.unique(macro_index[rows], return_index=True)[1]
                 noise = noise.copy()
                 noise[rows[first]] = 0.0
-        micros = policy[macro_index]  # a fresh array (a gather): clipped in place
+        # A fresh array (a gather; take costs less than fancy indexing): clipped in place.
+        micros = policy.take(macro_index, axis=0)
         micros += noise
         space.clip(micros, out=micros)
-        outcome = _simulate_grouped(game, state, macros, macro_index, micros, stats)
+        outcome = _simulate_grouped(game, state, macros, macro_index, micros, stats, simulate_batch)
         next_values = _evaluate_next(game, evaluator, outcome, stats)
         if depth2:
             second = _second_level_batch(
                 game, evaluator, outcome, next_values, config, second_rng, stats
             )
-            continuation = np.array(
-                [0.0 if s is None else s.value for s in second], dtype=np.float64
-            )
+            continuation = [0.0 if s is None else s.value for s in second]
         else:
             second = None
             continuation = next_values.best
         # Terminal rows have no continuation: _evaluate_next and _second_level_batch leave
-        # their entry 0.
-        values = outcome.rewards + gamma * continuation
+        # their entry 0. On Python floats (the same doubles as numpy's r + gamma * c): the
+        # renewal rule reads them one by one, and a batch has few rows.
+        values = [r + gamma * c for r, c in zip(outcome.rewards.tolist(), continuation)]
 
         # The renewal rule takes the values in trial order and says how many rows are kept
         # (k was capped above, so max_trials can only be reached on the last row).
         first_trial = rule.l + 1
-        kept, verdict = rule.feed(values.tolist())
+        kept, verdict = rule.feed(values)
         if verdict is Verdict.STOP:
             stopped_by = STOPPED_BY_RENEWAL
         elif max_trials is not None and rule.l >= max_trials:
@@ -258,7 +260,7 @@ def plan(
             next_states = next_states[:kept]
         # (A single row goes through Tree.add_child inside add_children.)
         children = tree.add_children(
-            macro_index + first_sub,  # the root's sub-node ids
+            macro_index,  # = the root's sub-node ids
             micros,
             rewards,
             terminal,
@@ -305,15 +307,18 @@ class _NormalStream:
         return out
 
 
-def _streams(rng: RngLike) -> Tuple[np.random.Generator, ...]:
-    """Independent generators for root trials, second-level trials and robust seeds."""
+def _streams(rng: RngLike, used: Sequence[bool]) -> Tuple[Optional[np.random.Generator], ...]:
+    """Independent generators for root trials, second-level trials and robust seeds; ``None``
+    for a stream whose ``used`` flag is false (making a generator costs more than a trial).
+    A stream is the same whether the others are made or not."""
     if isinstance(rng, np.random.Generator):
         seed_seq = np.random.SeedSequence(rng.integers(0, 2**_SEED_BITS, size=4).tolist())
     elif isinstance(rng, np.random.SeedSequence):
         seed_seq = rng
     else:
         seed_seq = np.random.SeedSequence(rng)
-    return tuple(np.random.default_rng(s) for s in seed_seq.spawn(_NUM_STREAMS))
+    children = seed_seq.spawn(_NUM_STREAMS)
+    return tuple(np.random.default_rng(s) if u else None for s, u in zip(children, used))
 
 
 def _q(
@@ -365,9 +370,16 @@ def _check_outcome(result: Any, k: int, what: str) -> _Outcome:
             f"game.{what} on {k} micros returned {len(next_states)} states, rewards "
             f"{rewards.shape} and terminal {terminal.shape}"
         )
-    if not np.isfinite(rewards).all():
+    # On Python floats: for the few rows of a batch, cheaper than two numpy calls.
+    if not all(map(math.isfinite, rewards.tolist())):
         raise ValueError(f"game.{what} returned non-finite rewards")
     return _Outcome(next_states, rewards, terminal)
+
+
+def _batch_simulator(game: MacroGame) -> Optional[Any]:
+    """``game.simulate_batch`` when the game has it (a ``BatchMacroGame``), else ``None``."""
+    batch = getattr(game, "simulate_batch", None)
+    return batch if callable(batch) else None
 
 
 def _simulate_grouped(
@@ -377,16 +389,19 @@ def _simulate_grouped(
     macro_index: np.ndarray,
     micros: np.ndarray,
     stats: SearchStats,
+    batch: Optional[Any] = None,
 ) -> _Outcome:
     """Simulate ``K`` proposals: ONE ``game.simulate_batch`` call when the game has it
     (``BatchMacroGame``), else one ``game.simulate`` call per distinct macro.
 
     Groups are simulated in ascending macro index, rows of a group in proposal order; the
-    outcomes are scattered back to proposal order.
+    outcomes are scattered back to proposal order. ``batch`` is
+    ``_batch_simulator(game)`` when the caller has looked it up already.
     """
     k = len(macro_index)
-    batch = getattr(game, "simulate_batch", None)
-    if callable(batch):
+    if batch is None:
+        batch = _batch_simulator(game)
+    if batch is not None:
         stats.simulate_calls += 1
         stats.simulated_rows += k
         rows_macros = [macros[a] for a in macro_index.tolist()]
@@ -415,14 +430,14 @@ def _evaluate_next(
 
     A non-terminal state with no macro gets no continuation, like a terminal one.
     """
-    k = len(outcome.next_states)
+    terminal = outcome.terminal.tolist()
+    k = len(terminal)
     macros: List[Optional[Sequence[Any]]] = [None] * k
     priors: List[Optional[np.ndarray]] = [None] * k
-    best = np.zeros(k)
+    best = [0.0] * k
     live = []
-    terminal = outcome.terminal.tolist()
-    for j in range(k):
-        if terminal[j]:
+    for j, done in enumerate(terminal):
+        if done:
             continue
         options = game.macros(outcome.next_states[j])
         if not isinstance(options, collections.abc.Sequence):
@@ -437,7 +452,7 @@ def _evaluate_next(
         )
         for j, values in zip(live, q_values):
             priors[j] = values
-            best[j] = values.max()
+            best[j] = max(values.tolist())  # (Python's max: numpy's costs more on a few)
     return _NextValues(macros, priors, best)
 
 

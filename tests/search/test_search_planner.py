@@ -136,6 +136,20 @@ def test_simulate_batch_output_is_checked():
         plan(Short(3), CountingEvaluator(dim=2), "s0", SearchConfig(batch_size=4), rng=0)
 
 
+@pytest.mark.parametrize("k", [1, 4])
+@pytest.mark.parametrize("bad", [np.nan, np.inf, -np.inf])
+def test_a_non_finite_reward_is_reported(k, bad):
+    class Bad(_BatchHashGame):
+        def simulate_batch(self, state, macros, micros):
+            nxt, r, t = super().simulate_batch(state, macros, micros)
+            r = np.array(r, dtype=float)
+            r[-1] = bad
+            return nxt, r, t
+
+    with pytest.raises(ValueError, match="non-finite rewards"):
+        plan(Bad(3), CountingEvaluator(dim=2), "s0", SearchConfig(batch_size=k), rng=0)
+
+
 class _ContinuationGame:
     """Macro 0 ends the game (reward 0.3); macro 1 does not (reward 0.1, state 'mid');
     macro 2 reaches a non-terminal state without macros (reward 0.2, state 'dead')."""
