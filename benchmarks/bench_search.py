@@ -23,18 +23,24 @@ from bench_common import write_json
 class Clock:
     def __init__(self):
         self.t = {"physics": 0.0, "omega": 0.0, "game": 0.0, "evaluator": 0.0}
+        self.depth = dict.fromkeys(self.t, 0)
 
     def wrap(self, obj, name, key):
         """Time ``obj.name`` (a method or a module's function) under ``key``; returns the
-        original, to put back."""
+        original, to put back. A call made inside another call timed under the same key
+        (NineBall.simulate_batch calls simulate) is counted once, in the outer one."""
         f = getattr(obj, name)
 
         def timed(*a, **kw):
+            if self.depth[key]:
+                return f(*a, **kw)
+            self.depth[key] += 1
             t = time.perf_counter()
             try:
                 return f(*a, **kw)
             finally:
                 self.t[key] += time.perf_counter() - t
+                self.depth[key] -= 1
 
         setattr(obj, name, timed)
         return f
@@ -128,16 +134,21 @@ def main():
         ev = HeuristicEvaluator()
         clock.wrap(ev, "q", "evaluator")
         clock.wrap(ev, "policy", "evaluator")
-        trials = 0
-        t0 = time.perf_counter()
-        for i, s in enumerate(states):
+        games = []
+        for s in states:
             game = adapter.NineBall(table)
+            # What the planner calls (simulate_batch), and what that calls (simulate).
             clock.wrap(game, "simulate", "game")
+            clock.wrap(game, "simulate_batch", "game")
             clock.wrap(game, "macros", "game")  # Omega(s) at the root: game logic too
-            root = game.root(s.balls, s.on_table)
+            games.append((game, game.root(s.balls, s.on_table)))
+        # Only the plan calls are timed (not making the games above).
+        trials, total = 0, 0.0
+        for i, (game, root) in enumerate(games):
+            t0 = time.perf_counter()
             d = plan(game, ev, root, SearchConfig(batch_size=k, max_steps=args.max_steps), rng=i)
+            total += time.perf_counter() - t0
             trials += d.num_trials
-        total = time.perf_counter() - t0
         adapter.simulate_shots, adapter.macros_batch = real_sim, real_om
         phys = clock.t["physics"]
         omega = clock.t["omega"]
