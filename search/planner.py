@@ -239,7 +239,8 @@ def plan(
         # Terminal rows have no continuation: _evaluate_next and _second_level_batch leave
         # their entry 0. On Python floats (the same doubles as numpy's r + gamma * c): the
         # renewal rule reads them one by one, and a batch has few rows.
-        values = [r + gamma * c for r, c in zip(outcome.rewards.tolist(), continuation)]
+        rewards = outcome.rewards.tolist()
+        values = [r + gamma * c for r, c in zip(rewards, continuation)]
 
         # The renewal rule takes the values in trial order and says how many rows are kept
         # (k was capped above, so max_trials can only be reached on the last row).
@@ -252,22 +253,31 @@ def plan(
         # Trials after the stop were simulated, but the paper would never have made them:
         # they are dropped.
         stats.discarded_trials += k - kept
-        rewards, terminal, next_states = outcome.rewards, outcome.terminal, outcome.next_states
-        if kept < k:
-            macro_index, micros, rewards, terminal, values = (
-                a[:kept] for a in (macro_index, micros, rewards, terminal, values)
+        # The kept trials become children of the root's sub-nodes, whose ids are the macro
+        # indices. One row (every batch at the paper's K = 1) goes to add_child as Python
+        # scalars: add_children's array path costs more for one.
+        if kept == 1:
+            children = [
+                tree.add_child(
+                    macro_index.item(0),
+                    micros[0],
+                    rewards[0],
+                    bool(outcome.terminal[0]),
+                    values[0],
+                    outcome.next_states[0],
+                    first_trial,
+                )
+            ]
+        else:
+            children = tree.add_children(
+                macro_index[:kept],
+                micros[:kept],
+                rewards[:kept],
+                outcome.terminal[:kept],
+                values[:kept],
+                outcome.next_states[:kept],
+                np.arange(first_trial, first_trial + kept),
             )
-            next_states = next_states[:kept]
-        # (A single row goes through Tree.add_child inside add_children.)
-        children = tree.add_children(
-            macro_index,  # = the root's sub-node ids
-            micros,
-            rewards,
-            terminal,
-            values,
-            next_states,
-            np.arange(first_trial, first_trial + kept),
-        )
         if second is not None:
             for j in range(kept):
                 if second[j] is not None:

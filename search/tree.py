@@ -202,7 +202,9 @@ class Tree:
         """
         if not 0 <= sub < self.num_subs:
             raise IndexError(f"no sub-node {sub}")
-        child = self._append_children(sub, micro, reward, terminal, value, (next_state,), trial)
+        child = self._append_children(
+            sub, micro, reward, terminal, value, (next_state,), trial, one=True
+        )
         visits = self.sub_visits[sub]
         if visits == 0 or value > self.sub_value[sub]:
             self.sub_value[sub] = value
@@ -227,18 +229,6 @@ class Tree:
         """
         subs = np.asarray(subs, dtype=np.int64)
         b = len(subs)
-        if b == 1:  # the paper's K = 1: one row is cheaper through add_child
-            # (numpy scalars as they are: add_child stores and compares them like floats.)
-            child = self.add_child(
-                subs.item(0),
-                micros[0],
-                rewards[0],
-                terminal[0],
-                values[0],
-                next_states[0],
-                trials[0],
-            )
-            return np.arange(child, child + 1)
         bad = subs[(subs < 0) | (subs >= self.num_subs)]
         if len(bad):
             raise IndexError(f"no sub-node {int(bad[0])}")
@@ -260,16 +250,18 @@ class Tree:
             self.sub_best_child[sub] = best[sub]
         return np.arange(first, first + b)
 
-    def _append_children(self, subs, micros, rewards, terminal, values, next_states, trials):
-        """Write ``len(next_states)`` new child rows (each field an array over the rows, or
-        one value for a single row); returns the first new id. Sub-nodes are not updated."""
+    def _append_children(
+        self, subs, micros, rewards, terminal, values, next_states, trials, one=False
+    ):
+        """Write ``len(next_states)`` new child rows, each field an array over the rows (or,
+        with ``one``, the values of a single row); returns the first new id. Sub-nodes are
+        not updated."""
         first = self.num_children
         b = len(next_states)
         if first + b > len(self.child_sub):  # rare: capacity doubles when full
             self._reserve_children(first + b)
-        # One row (only add_child writes one: add_children hands it single rows) is written by
-        # index; a one-row slice assignment costs several times more.
-        rows = first if b == 1 else slice(first, first + b)
+        # add_child's one row is written by index: a one-row slice costs several times more.
+        rows = first if one else slice(first, first + b)
         self.child_sub[rows] = subs
         self.child_micro[rows] = micros
         self.child_reward[rows] = rewards

@@ -33,7 +33,8 @@ def _expected_stop(values, config):
 def test_k1_and_k64_stop_at_the_same_trial(max_steps):
     stop, refreshes = _expected_stop(SCRIPT, SearchConfig(max_steps=max_steps))
     decisions = {}
-    for k in (1, 7, 64):
+    # stop - 1: the stopping trial opens the second batch, so that batch keeps one row.
+    for k in (1, 7, 64, stop - 1):
         game = SequenceGame(SCRIPT)
         config = SearchConfig(max_steps=max_steps, batch_size=k)
         d = plan(game, CountingEvaluator(), "s0", config, rng=3)
@@ -46,12 +47,16 @@ def test_k1_and_k64_stop_at_the_same_trial(max_steps):
         np.testing.assert_array_equal(d.trials.value, SCRIPT[:stop])
         assert d.stats.discarded_trials == d.stats.simulated_rows - stop
         assert all(kk == k for _, kk in game.calls)  # one simulate call per batch
-    for k in (7, 64):
-        # Same seed, same noise stream: the same micros, hence the same decision.
+    for k in (7, 64, stop - 1):
+        # Same seed, same noise stream: the same micros, hence the same decision and tree.
         np.testing.assert_array_equal(decisions[k].trials.micro, decisions[1].trials.micro)
         np.testing.assert_array_equal(decisions[k].micro, decisions[1].micro)
         assert decisions[k].child == decisions[1].child
         assert decisions[k].value == decisions[1].value == SCRIPT[:stop].max()
+        for field in ("sub_visits", "sub_value", "sub_best_child", "child_sub", "child_trial"):
+            np.testing.assert_array_equal(
+                getattr(decisions[k].tree, field), getattr(decisions[1].tree, field), field
+            )
     assert decisions[64].stats.discarded_trials > 0
 
 
