@@ -204,7 +204,9 @@ def plan(
     # The loop runs once per batch: once per trial at the paper's K = 1, so what it reads
     # every time is taken out of the objects first.
     batch_size, max_trials, alpha = config.batch_size, config.max_trials, config.alpha
-    mean_first, gamma, depth2 = config.mean_first, config.gamma, config.depth == 2
+    # gamma as a Python float: the trial values below are Python arithmetic, which gives
+    # numpy's float64 results only on float64 operands (a np.float32 gamma would not).
+    mean_first, gamma, depth2 = config.mean_first, float(config.gamma), config.depth == 2
     simulate_batch = _batch_simulator(game)
     while stopped_by is None:
         k = batch_size
@@ -237,8 +239,8 @@ def plan(
             second = None
             continuation = next_values.best
         # Terminal rows have no continuation: _evaluate_next and _second_level_batch leave
-        # their entry 0. On Python floats (the same doubles as numpy's r + gamma * c): the
-        # renewal rule reads them one by one, and a batch has few rows.
+        # their entry 0. On Python floats (float64 operands, so the same doubles as numpy's
+        # r + gamma * c): the renewal rule reads them one by one, and a batch has few rows.
         rewards = outcome.rewards.tolist()
         values = [r + gamma * c for r, c in zip(rewards, continuation)]
 
@@ -462,7 +464,7 @@ def _evaluate_next(
         )
         for j, values in zip(live, q_values):
             priors[j] = values
-            best[j] = max(values.tolist())  # (Python's max: numpy's costs more on a few)
+            best[j] = float(values.max())  # numpy's max (Python's differs on -0.0 vs 0.0)
     return _NextValues(macros, priors, best)
 
 
@@ -557,7 +559,7 @@ def _decide(
     rule: RenewalRule,
     stopped_by: str,
     config: SearchConfig,
-    robust_rng: np.random.Generator,
+    robust_rng: Optional[np.random.Generator],  # None unless config.robust > 0
     stats: SearchStats,
 ) -> Decision:
     """The paper's self-play choice, plus the optional robust re-ranking."""

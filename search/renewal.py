@@ -156,8 +156,13 @@ class RenewalRule:
         margin, max_steps, isfinite, sqrt = self.margin, self.max_steps, math.isfinite, math.sqrt
         # _sample_sd and the paper's t-test margin inline (the same expressions as those
         # functions, so the same doubles): two calls per value cost more than the arithmetic.
-        # A subclass that overrides margin gets its own margin called.
-        inline = self.stopping == STOPPING_TTEST and type(self).margin is RenewalRule.margin
+        # Only when they are the module's own: a margin overridden (by a subclass or on the
+        # instance) or a function replaced is called as before.
+        inline = (
+            self.stopping == STOPPING_TTEST
+            and getattr(margin, "__func__", None) is RenewalRule.margin
+            and (ttest_margin, _sample_sd) == _INLINED
+        )
         t_multiplier = self.t_multiplier if inline else None
         verdict, used = Verdict.CONTINUE, 0
         try:
@@ -171,10 +176,10 @@ class RenewalRule:
                 delta = q - mean
                 mean += delta / n
                 m2 += delta * (q - mean)
-                sd = sqrt(max(m2, 0.0) / (n - 1)) if n > 1 else 0.0
                 if t_multiplier is None:
-                    bound = margin(sd, n)
+                    bound = margin(_sample_sd(m2, n), n)
                 else:
+                    sd = sqrt(max(m2, 0.0) / (n - 1)) if n > 1 else 0.0
                     bound = t_multiplier * sd / sqrt(n)
                 if q - q_star > bound:
                     q_star, l_star = q, l
@@ -199,3 +204,7 @@ def _sample_sd(m2: float, n: int) -> float:
     if n < 2:
         return 0.0
     return math.sqrt(max(m2, 0.0) / (n - 1))
+
+
+#: What RenewalRule.feed computes inline when these are still the module's functions.
+_INLINED = (ttest_margin, _sample_sd)

@@ -21,7 +21,7 @@ there the leading dimension is exactly the count named in each shape comment.
 from __future__ import annotations
 
 import dataclasses
-from typing import Any, List, Sequence
+from typing import Any, List, Sequence, Union
 
 import numpy as np
 
@@ -41,17 +41,14 @@ _INITIAL_CAPACITY = 16
 _GROWTH_FACTOR = 2
 
 
-def _grow(array: np.ndarray, needed: int, fill=0) -> np.ndarray:
-    """``array`` with a first dimension of at least ``needed`` (doubling), contents kept and
-    new rows set to ``fill``."""
+def _grow(array: np.ndarray, needed: int) -> np.ndarray:
+    """``array`` with a first dimension of at least ``needed`` (doubling), contents kept."""
     capacity = array.shape[0]
     if needed <= capacity:
         return array
     new_capacity = max(needed, capacity * _GROWTH_FACTOR, _INITIAL_CAPACITY)
     grown = np.zeros((new_capacity,) + array.shape[1:], dtype=array.dtype)
     grown[:capacity] = array
-    if fill != 0:
-        grown[capacity:] = fill
     return grown
 
 
@@ -158,6 +155,8 @@ class Tree:
             )
         if not (np.all(np.isfinite(prior_q)) and np.all(np.isfinite(policy))):
             raise ValueError("evaluator returned non-finite Q values or micros")
+        if parent_child != NO_PARENT and not 0 <= parent_child < self.num_children:
+            raise IndexError(f"no child {parent_child} to expand")
         node = self.num_nodes
         self._reserve_nodes(node + 1)
         first = self.num_subs
@@ -218,25 +217,33 @@ class Tree:
         micros: np.ndarray,
         rewards: np.ndarray,
         terminal: np.ndarray,
-        values: np.ndarray,
+        values: Union[np.ndarray, Sequence[float]],
         next_states: Sequence[Any],
         trials: np.ndarray,
     ) -> np.ndarray:
         """``add_child`` for ``B`` trials at once, in row order (the same tree as ``B`` calls).
 
-        subs int ``[B]``, micros ``[B, d]``, rewards / values float ``[B]``, terminal bool
-        ``[B]``, ``B`` next states, trials int ``[B]``. Returns the child ids ``[B]``.
+        subs int ``[B]``, micros ``[B, d]``, rewards float ``[B]``, terminal bool ``[B]``,
+        values float ``[B]`` (an array or a sequence of floats), ``B`` next states, trials int
+        ``[B]``. Returns the child ids ``[B]``.
         """
         subs = np.asarray(subs, dtype=np.int64)
         b = len(subs)
         bad = subs[(subs < 0) | (subs >= self.num_subs)]
         if len(bad):
             raise IndexError(f"no sub-node {int(bad[0])}")
+        if not len(micros) == len(rewards) == len(terminal) == len(values) == len(next_states) == b:
+            raise ValueError(
+                f"add_children got {b} sub-nodes but {len(micros)} micros, {len(rewards)} "
+                f"rewards, {len(terminal)} terminal flags, {len(values)} values and "
+                f"{len(next_states)} next states"
+            )
+        # On Python floats, converted before any row is written (a bad value changes nothing).
+        value_list = np.asarray(values, dtype=np.float64).tolist()
         first = self._append_children(subs, micros, rewards, terminal, values, next_states, trials)
-        # Sub-node values in row order on Python floats (max, first child replaces the prior).
+        # Sub-node values in row order (max, first child replaces the prior).
         vis, val, best = {}, {}, {}
-        values = values.tolist() if isinstance(values, np.ndarray) else list(map(float, values))
-        for i, (sub, v) in enumerate(zip(subs.tolist(), values)):
+        for i, (sub, v) in enumerate(zip(subs.tolist(), value_list)):
             if sub not in vis:
                 vis[sub] = int(self.sub_visits[sub])
                 val[sub] = float(self.sub_value[sub])
@@ -268,7 +275,7 @@ class Tree:
         self.child_terminal[rows] = terminal
         self.child_value[rows] = values
         self.child_trial[rows] = trials
-        # (child_next_node: new rows are UNEXPANDED already, see _reserve_children.)
+        self.child_next_node[rows] = UNEXPANDED
         self.child_next_state.extend(next_states)
         self.num_children = first + b
         return first
@@ -331,7 +338,6 @@ class Tree:
             "child_terminal",
             "child_value",
             "child_trial",
+            "child_next_node",
         ):
             setattr(self, name, _grow(getattr(self, name), needed))
-        # A new child's next state is not expanded until add_node says so.
-        self.child_next_node = _grow(self.child_next_node, needed, fill=UNEXPANDED)

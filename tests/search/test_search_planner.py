@@ -171,13 +171,19 @@ class _ContinuationGame:
         return [nxt] * k, np.full(k, reward), np.full(k, macro == 0)
 
 
-def test_terminal_trials_have_no_continuation():
-    evaluator = CountingEvaluator(q_table={"end": 5.0, "mid": 0.9, "dead": 5.0})
-    config = SearchConfig(max_steps=5, gamma=0.9)
+@pytest.mark.parametrize("k", [1, 3])
+def test_terminal_trials_have_no_continuation(k):
+    # Q('mid', .) differs by macro: the continuation is its max, 0.9.
+    evaluator = CountingEvaluator(q_table={"end": 5.0, "mid": [0.2, 0.9, 0.4], "dead": 5.0})
+    config = SearchConfig(max_steps=5, gamma=0.9, batch_size=k)
     d = plan(_ContinuationGame(), evaluator, "s0", config, rng=0)
     trials = d.trials
     for macro, value in ((0, 0.3), (1, 0.1 + 0.9 * 0.9), (2, 0.2)):
-        np.testing.assert_allclose(trials.value[trials.macro_index == macro], value)
+        rows = trials.macro_index == macro
+        np.testing.assert_allclose(trials.value[rows], value)
+        # The tree keeps each trial's own reward and terminal flag, not its value.
+        assert np.all(trials.reward[rows] == {0: 0.3, 1: 0.1, 2: 0.2}[macro])
+        assert np.all(trials.terminal[rows] == (macro == 0))
     # The evaluator was never asked about a terminal state or a state without macros.
     asked = {s for call in evaluator.q_calls[1:] for s in call}
     assert asked == {"mid"}

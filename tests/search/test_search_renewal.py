@@ -93,6 +93,21 @@ def test_feed_gives_what_the_margin_method_gives_to_the_bit():
     assert len(calls) > 1000  # the override was used
 
 
+def test_a_margin_set_on_the_instance_or_a_replaced_ttest_margin_is_used(monkeypatch):
+    # feed's inline margin stands in for the module's own functions only.
+    wide = RenewalRule(max_steps=5)
+    wide.margin = lambda sd, n: 1e9
+    assert [wide.update(q) for q in (0.5, 0.6, 0.7)] == [C, C, C]
+    import search.renewal as renewal
+
+    monkeypatch.setattr(renewal, "ttest_margin", lambda sd, n, t=2.0: 1e9)
+    rule = RenewalRule(max_steps=5)
+    assert [rule.update(q) for q in (0.5, 0.6, 0.7)] == [C, C, C]
+    monkeypatch.undo()
+    rule = RenewalRule(max_steps=5)
+    assert [rule.update(q) for q in (0.5, 0.6, 0.7)] == [R, R, R]
+
+
 def test_margin_on_the_worked_window():
     rule = RenewalRule(max_steps=10)
     for q in (1.0, -0.5, -0.2, 0.1):  # refresh on 1.0, then a window of three

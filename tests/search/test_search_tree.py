@@ -77,6 +77,21 @@ def test_bad_evaluator_shapes_are_rejected():
         tree.add_node("s", ["a"], np.array([np.nan]), np.zeros((1, 2)))
     with pytest.raises(IndexError):
         tree.add_child(0, np.zeros(2), 0.0, True, 0.0, "x")
+    _root(tree)
+    with pytest.raises(IndexError, match="no child 0"):
+        tree.add_node("s1", ["p"], np.zeros(1), np.zeros((1, 2)), parent_child=0)
+    assert tree.num_nodes == 1
+
+
+def test_add_children_rejects_ragged_rows_and_bad_values_without_writing():
+    tree = Tree.empty(micro_dim=2)
+    _root(tree)
+    with pytest.raises(ValueError, match="2 next states"):
+        tree.add_children([0], np.zeros((1, 2)), [0.0], [True], [0.0], "xy", [1])
+    with pytest.raises((TypeError, ValueError)):
+        tree.add_children([0, 1], np.zeros((2, 2)), [0.0] * 2, [True] * 2, [0.0, "x"], "ab", [1, 2])
+    assert tree.num_children == 0 and tree.child_next_state == []
+    assert tree.sub_visits[: tree.num_subs].tolist() == [0, 0, 0]
 
 
 def test_add_children_is_add_child_row_by_row():
