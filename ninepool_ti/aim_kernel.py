@@ -41,8 +41,8 @@ N_PATH = 6  # most points in a candidate's path (a combination)
 SERIAL_MAX_STATES = 12
 # Kind codes of the candidate blocks (index into aiming.KINDS).
 DIRECT, BANK, KICK, COMBO = 0, 1, 2, 3
-# Launch cost grows with the number of ndarray arguments (about 27 us each here, against a
-# few us of work per state), so the kernel takes three packed arrays.
+# Launch cost grows with the number of ndarray arguments (11-27 us each here, docs/physics.md,
+# against a few us of work per state), so the kernel takes three packed arrays.
 # inp [S, I_SIZE]: ball centres (x0, y0, x1, y1, ...), on-table flags, the ball on (-1: none).
 I_BALLS, I_ON, I_TARGET, I_SIZE = 0, 20, 30, 31
 # env: constants, cut limits, wanted kinds (1/0 for direct, bank, kick, combo), cushion

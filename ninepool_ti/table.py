@@ -64,8 +64,11 @@ class Table:
     def kernel_env(self, head, key=None) -> np.ndarray:
         """A kernel's flat ``env`` vector: ``head`` (its constants: a vector, or a callable
         making one), the number of noses and of jaws, then the noses (x1, y1, x2, y2), jaws
-        (x, y, r) and pockets (x, y, r). Built once per ``key`` (default: ``tuple(head)``)
-        and kept on the table, which is frozen; do not write into the result."""
+        (x, y, r) and pockets (x, y, r). Built once per ``key`` (default: ``tuple(head)``;
+        a callable ``head`` needs one) and kept on the table, which is frozen; do not write
+        into the result."""
+        if key is None and callable(head):
+            raise TypeError("kernel_env needs a key when head is a callable")
         cache = self.__dict__.setdefault("_kernel_env", {})
         key = tuple(head) if key is None else key
         env = cache.get(key)

@@ -50,3 +50,11 @@ def test_kernel_env_is_the_head_then_the_table_built_once_per_key():
     b = t.kernel_env(other.pack, key=("physics", other))
     assert a[:24].tolist() == DEFAULT.pack().tolist() and b[:24].tolist() == other.pack().tolist()
     assert make_table("7ft").kernel_env((1.0, 2.0)) is not env  # per table object
+
+
+def test_kernel_env_needs_a_key_for_a_callable_head():
+    table = make_table("9ft")
+    with pytest.raises(TypeError, match="key"):
+        table.kernel_env(lambda: [1.0, 2.0])
+    env = table.kernel_env(lambda: [1.0, 2.0], key="k")
+    assert env[:2].tolist() == [1.0, 2.0] and table.kernel_env(lambda: [9.0], key="k") is env
