@@ -36,12 +36,11 @@ def main():
     from learn import config as C
     from learn.learner import Learner
     from learn.nets import build_net
-    from learn.replay import Batch
+    from learn.replay_buffer import Batch
     from learn.train import train
     from ninepool_ti import make_table
-    from ninepool_ti.aiming import macros_batch
-    from ninepool_ti.features import features
-    from ninepool_ti.layouts import random_layouts
+    from ninepool_ti.game import macros_batch, random_layouts
+    from ninepool_ti.game.features import features
 
     table = make_table("9ft")
     rng = np.random.default_rng(0)
@@ -71,7 +70,7 @@ def main():
         learner = Learner(build_net(cfg.net), cfg.learner, table)
         n = 32
         idx = rng.integers(0, len(balls), n)
-        from learn.replay import Transition, stack_transitions
+        from learn.replay_buffer import Transition, stack_transitions
 
         ts = [
             Transition(

@@ -27,7 +27,7 @@ def child(fp: str, sizes: list, min_time: float) -> dict:
 
     t0 = time.perf_counter()
     from ninepool_ti import runtime, simulate_shots
-    from ninepool_ti.layouts import rack_nine, random_actions, random_layouts
+    from ninepool_ti.game import rack_nine, random_actions, random_layouts
 
     arch = runtime.init()
     t_init = time.perf_counter() - t0

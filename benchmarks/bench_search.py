@@ -88,10 +88,9 @@ def main():
     if args.repeats < 1:
         ap.error("--repeats must be at least 1")
 
-    import ninepool_ti.adapter as adapter
+    import ninepool_ti.game.search_game as adapter
     from ninepool_ti import make_table
-    from ninepool_ti.agents.mcts import HeuristicEvaluator
-    from ninepool_ti.evaluate import random_break
+    from ninepool_ti.game import HeuristicEvaluator, random_break
     from search import SearchConfig, plan
 
     table = make_table("9ft")
@@ -104,8 +103,8 @@ def main():
             states.append(s)
     # Warm up the kernels: physics, and both variants of the Omega kernel (serial for a few
     # states, parallel for more: aim_kernel.SERIAL_MAX_STATES).
-    from ninepool_ti.aim_kernel import SERIAL_MAX_STATES
-    from ninepool_ti.aiming import macros_batch
+    from ninepool_ti.game import macros_batch
+    from ninepool_ti.game.omega.kernel import SERIAL_MAX_STATES
 
     for s in (1, SERIAL_MAX_STATES + 1):
         lay = np.repeat(states[0].balls[None], s, 0)
@@ -189,7 +188,7 @@ def main():
             best = min(best, (time.perf_counter() - t) / n * 1e6)
         null[k] = best
     # Omega(s) alone, batched over states (the aiming layer), by backend.
-    from ninepool_ti.layouts import random_layouts
+    from ninepool_ti.game import random_layouts
 
     lay = random_layouts(256, np.random.default_rng(0), table)
     on = np.ones((256, 10), bool)

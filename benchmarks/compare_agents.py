@@ -49,7 +49,7 @@ def main():
 
     from ninepool_ti import make_table
     from ninepool_ti.agents import make_agent
-    from ninepool_ti.evaluate import play_run, wilson
+    from ninepool_ti.game import play_run, wilson
 
     table = make_table("9ft")
     noise = None if args.noise == "none" else args.noise

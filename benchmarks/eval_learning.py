@@ -39,7 +39,8 @@ def main():
     from learn.agent import RLAgent, load_player
     from learn.nets import build_net
     from ninepool_ti.agents import get_agent
-    from ninepool_ti.evaluate import evaluate, plot_hist
+    from ninepool_ti.game import evaluate
+    from ninepool_ti.io import plot_hist
 
     net, cfg = load_player(os.path.join(args.run_dir, "ckpt.pt"))
     if args.set:

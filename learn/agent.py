@@ -1,27 +1,26 @@
-"""The trained player ``rl``: the planner with the learned Q and pi (``NetEvaluator``)."""
+"""The trained player ``rl``: the planner with the learned Q and pi (``NetEvaluator``).
+
+Registered with ``ninepool_ti``'s agent registry through the ``ninepool.agents`` entry point.
+"""
 
 from __future__ import annotations
+
+import os
 
 import numpy as np
 import torch
 
-from ninepool_ti.adapter import NineBall, micros_to_actions
-from ninepool_ti.agents import register
-from ninepool_ti.agents.base import Agent, Decision
-from ninepool_ti.errors import ConfigError
-from search import SearchConfig, plan
-
-from .evaluator import NetEvaluator
+from learn.config import from_dict
+from learn.learner import read_checkpoint
+from learn.net_evaluator import NetEvaluator
+from learn.nets import build_net
+from ninepool_ti import ConfigError
+from ninepool_ti.agents import PlannerAgent
+from search import SearchConfig
 
 
 def load_player(checkpoint: str, device: str = "cpu"):
     """(net, TrainConfig) from a training checkpoint (``runs/NAME/ckpt.pt``)."""
-    import os
-
-    from .config import from_dict
-    from .learner import read_checkpoint
-    from .nets import build_net
-
     if not os.path.exists(checkpoint):
         raise ConfigError(f"no such checkpoint: {checkpoint}")
     try:
@@ -35,9 +34,10 @@ def load_player(checkpoint: str, device: str = "cpu"):
     return net, cfg
 
 
-@register("rl")
-class RLAgent(Agent):
+class RLAgent(PlannerAgent):
     """``checkpoint``: a training checkpoint; or pass ``net`` and ``search`` directly."""
+
+    name = "rl"
 
     def __init__(
         self,
@@ -56,11 +56,8 @@ class RLAgent(Agent):
             search = search or cfg.search
             max_macros = cfg.selfplay.max_macros
             sweep = cfg.selfplay.sweep
+        super().__init__(search or SearchConfig(batch_size=16), noise, max_macros, sweep)
         self.net = net
-        self.search = search or SearchConfig(batch_size=16)
-        self.noise = None if noise in (None, "none") else noise
-        self.max_macros = max_macros
-        self.sweep = sweep
         self.device = device
         self.explore_eps = 0.0  # self-play: chance of a random macro of Omega(s) instead of A*
         self._ev = None
@@ -78,33 +75,21 @@ class RLAgent(Agent):
             sweep=sp.sweep,
         )
 
-    def evaluator(self, table):
+    def evaluator_for(self, table):
         if self._ev is None or self._ev.table is not table:
             self._ev = NetEvaluator(self.net, table, self.device)
         return self._ev
 
     def plan(self, state, table, rng):
-        seed = int(rng.integers(2**31))
-        game = NineBall(
-            table, noise=self.noise, max_macros=self.max_macros, seed=seed, sweep=self.sweep
-        )
-        root = game.root(state.balls, state.on_table)
         with torch.no_grad():
-            d = plan(game, self.evaluator(table), root, self.search, rng=seed)
-        return d, game
+            return super().plan(state, table, rng)
 
-    def decide(self, state, table, rng):
-        d, game = self.plan(state, table, rng)
-        macro, micro = d.macro, np.asarray(d.micro, dtype=np.float64)
+    def choose_macro(self, d, game, rng):
         if self.explore_eps > 0 and rng.random() < self.explore_eps:
             omega = list(game.macros(d.state))
-            macro = omega[int(rng.integers(len(omega)))]
-        action = micros_to_actions(macro, micro[None])[0]
-        info = {
-            "decision": d,
-            "micro": micro,
-            "trials": d.num_trials,
-            "n_simulated": game.shots_simulated,
-            "value": d.value,
-        }
-        return Decision(action, macro, info)
+            return omega[int(rng.integers(len(omega)))]
+        return d.macro
+
+    def info(self, d, game) -> dict:
+        micro = np.asarray(d.micro, dtype=np.float64)
+        return {"decision": d, "micro": micro, **super().info(d, game)}

@@ -12,11 +12,10 @@ from dataclasses import dataclass, field
 
 import yaml
 
-from ninepool_ti.errors import ConfigError
+from learn.learner import LearnerConfig
+from learn.nets import NetConfig
+from ninepool_ti import ConfigError
 from search import SearchConfig
-
-from .learner import LearnerConfig
-from .nets import NetConfig
 
 
 @dataclass

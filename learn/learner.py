@@ -34,12 +34,11 @@ from typing import Optional, Tuple
 import numpy as np
 import torch
 
-from ninepool_ti.aiming import macros_batch
-from ninepool_ti.features import N_PLANES, H, W, features
-from ninepool_ti.table import Table, make_table
-
-from .nets import QPiNet, build_net, prior_q
-from .replay import Batch
+from learn.nets import QPiNet, build_net, prior_q
+from learn.replay_buffer import Batch
+from ninepool_ti.game import macros_batch
+from ninepool_ti.game.features import N_PLANES, H, W, features
+from ninepool_ti.physics import Table, make_table
 
 CHECKPOINT_FORMAT = "ninepool-learner-1"
 

@@ -33,8 +33,8 @@ import numpy as np
 import torch
 from torch import nn
 
-from ninepool_ti.adapter import MICRO_HIGH, MICRO_LOW
-from ninepool_ti.aiming import natural_speed
+from ninepool_ti.game import MICRO_HIGH, MICRO_LOW, heuristic_q
+from ninepool_ti.game import default_micros as _default_micros
 
 N_MICRO = 5
 
@@ -239,20 +239,13 @@ def build_net(cfg: Union[NetConfig, Mapping, None] = None, **overrides) -> QPiNe
 
 def prior_q(macros: Sequence, sigma_deg: float) -> np.ndarray:
     """float32 [M] the pure-search player's heuristic Q of macros (``heuristic_q``)."""
-    from ninepool_ti.agents.mcts import heuristic_q
-
     return heuristic_q(macros, sigma_deg).astype(np.float32)
 
 
 def default_micros(macros: Sequence) -> np.ndarray:
-    """float32 [M, 5] physics default micros of macros: no aim correction, the macro's natural
-    speed (``ninepool_ti.aiming.natural_speed``, clipped to the box), no elevation, centre hit.
+    """float32 [M, 5] the physics default micros of macros (``ninepool_ti.game.default_micros``).
     A convenience for callers of the residual policy; the replay stores whatever they chose."""
-    out = np.zeros((len(macros), N_MICRO), np.float32)
-    for i, m in enumerate(macros):
-        out[i, 1] = natural_speed(m)
-    out[:, 1] = np.clip(out[:, 1], MICRO_LOW[1], MICRO_HIGH[1])
-    return out
+    return _default_micros(macros, np.float32)
 
 
 __all__ = ["NetConfig", "QPiNet", "build_net", "default_micros", "prior_q", "SMALL", "N_MICRO"]

@@ -8,13 +8,15 @@ import os
 
 import numpy as np
 
+from ninepool_ti import POCKET_IDS, make_table
+
 
 def kalman_trend(y: np.ndarray, q: float = 1e-5, r: float | None = None):
     """Local-linear-trend Kalman filter (level, slope) over a noisy series (filterpy).
 
     Returns (level [n], slope [n]). ``r`` defaults to the series' variance of first
     differences (measurement noise); ``q`` scales the process noise relative to it."""
-    from filterpy.kalman import KalmanFilter
+    from filterpy.kalman import KalmanFilter  # heavy (scipy): loaded only to draw
 
     y = np.asarray(y, dtype=float)
     n = len(y)
@@ -106,8 +108,6 @@ def plot_actions(shots: list, path: str, table=None):
 
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
-
-    from ninepool_ti.table import POCKET_IDS, make_table
 
     table = table or make_table("9ft")
     fig, axes = plt.subplots(2, 4, figsize=(12, 5.5), dpi=100)

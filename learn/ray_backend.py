@@ -28,16 +28,17 @@ from __future__ import annotations
 import collections
 import os
 
-from ninepool_ti.errors import ConfigError
-
-from . import config as C
+from learn import config as C
+from learn.run import Run, finish, loop
+from learn.selfplay import Worker
+from ninepool_ti import ConfigError
 
 _RAY_HINT = "the ray backend needs Ray: pip install 'ninepool[ray]'"
 
 
 def _ray():
     try:
-        import ray
+        import ray  # optional: the [ray] extra
     except ImportError:
         raise ConfigError(_RAY_HINT) from None
     return ray
@@ -82,30 +83,22 @@ def _classes():
     @ray.remote(max_restarts=-1, max_task_retries=0)
     class SelfPlayWorker:
         def __init__(self, cfg, threads):
-            from . import selfplay
-
             arch = "cuda" if ray.get_gpu_ids() else "cpu"
-            selfplay._worker_init(cfg, threads, arch)
+            self.worker = Worker(cfg, threads, arch)
 
         def pid(self):
             return os.getpid()
 
         def play(self, version, weights_box, game_id, seed, noise, max_shots, eps):
-            from . import selfplay
-
-            w = selfplay._W
-            if version != w["version"]:
-                # The ref travels inside a list so that Ray does not fetch the weights for
-                # every game: only here, when they changed.
-                w["agent"].net.load_state_dict(ray.get(weights_box[0]))
-                w["version"] = version
-            return selfplay.play_game(w["agent"], game_id, seed, noise, None, max_shots, eps)
+            # The ref travels inside a list so that Ray does not fetch the weights for every
+            # game: only when they changed.
+            return self.worker.play(
+                version, lambda: ray.get(weights_box[0]), game_id, seed, noise, max_shots, eps
+            )
 
     @ray.remote(max_restarts=0)
     class Learner:
         def __init__(self, cfg_dict, run_dir, resume, restarts):
-            from .train import Run
-
             cfg = C.from_dict(cfg_dict, "ray learner")
             self.run = Run(cfg, run_dir, resume)
             self.sp = RaySelfPlay(cfg, self.run.net)
@@ -127,8 +120,6 @@ def _classes():
             }
 
         def finish(self, final_eval, extra):
-            from .train import finish
-
             self.sp.close()
             return finish(self.run, final_eval, extra)
 
@@ -295,8 +286,6 @@ class RayTrainer:
 
 def train_ray(cfg, run_dir, resume, progress, final_eval, on_iteration):
     """``learn.train.train`` on the ray backend (same arguments, same summary)."""
-    from .train import loop
-
     if resume and not os.path.exists(os.path.join(run_dir, "ckpt.pt")):
         raise ConfigError(f"--resume: no checkpoint in {run_dir}")  # before any actor starts
     t = RayTrainer(cfg, run_dir, resume)

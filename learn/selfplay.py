@@ -14,12 +14,11 @@ from dataclasses import dataclass, field
 import numpy as np
 import torch
 
-from ninepool_ti import rules
-from ninepool_ti.evaluate import play_run
-
-from .agent import RLAgent
-from .nets import default_micros
-from .replay import Transition
+from learn.agent import RLAgent
+from learn.nets import build_net, default_micros
+from learn.replay_buffer import Transition
+from ninepool_ti.game import play_run, rules
+from ninepool_ti.physics import runtime
 
 
 @dataclass
@@ -41,7 +40,7 @@ def play_game(
     max_shots: int = 40,
     eps: float = 0.0,
 ) -> GameLog:
-    """One game of the run-out protocol (``evaluate.play_run``) collecting its tuples."""
+    """One game of the run-out protocol (``ninepool_ti.game.play_run``) collecting its tuples."""
     log = GameLog(game_id)
     agent.explore_eps = eps
 
@@ -86,31 +85,39 @@ def play_game(
 
 # --- workers --------------------------------------------------------------------------------
 
-_W = {}
+
+class Worker:
+    """One self-play worker (a spawned process or a Ray actor): Taichi on ``arch`` with
+    ``threads`` CPU threads, and an agent whose net runs on CUDA too when the worker simulates
+    there. Weights are loaded only when their version changes."""
+
+    def __init__(self, cfg, threads: int, arch: str = "cpu"):
+        torch.set_num_threads(max(1, threads))
+        got = runtime.init(arch=arch, threads=threads)
+        device = "cuda" if got == "cuda" and torch.cuda.is_available() else "cpu"
+        net = build_net(cfg.net).to(device)
+        self.agent = RLAgent.from_config(net, cfg, device=device)
+        self.version = -1
+
+    def play(self, version: int, weights, game_id, seed, noise, max_shots, eps) -> GameLog:
+        """Game ``game_id`` with the weights of ``version``; ``weights()`` gives them (called
+        only when the version changed)."""
+        if version != self.version:
+            self.agent.net.load_state_dict(weights())
+            self.version = version
+        return play_game(self.agent, game_id, seed, noise, None, max_shots, eps)
 
 
-def _worker_init(cfg, threads, arch="cpu"):
-    """Set up a worker process: Taichi on ``arch`` with ``threads`` CPU threads, and an agent
-    (its net on CUDA too when the worker simulates there)."""
-    torch.set_num_threads(max(1, threads))
-    from ninepool_ti import runtime
-
-    got = runtime.init(arch=arch, threads=threads)
-    from .nets import build_net
-
-    device = "cuda" if got == "cuda" and torch.cuda.is_available() else "cpu"
-    net = build_net(cfg.net).to(device)
-    _W["agent"] = RLAgent.from_config(net, cfg, device=device)
-    _W["version"] = -1
+_WORKER: list = []  # the worker of this pool process
 
 
-def _worker_play(args):
-    version, weights, game_id, seed, noise, max_shots, eps = args
-    agent = _W["agent"]
-    if version != _W["version"]:
-        agent.net.load_state_dict(weights)
-        _W["version"] = version
-    return play_game(agent, game_id, seed, noise, None, max_shots, eps)
+def _pool_init(cfg, threads):
+    _WORKER[:] = [Worker(cfg, threads)]
+
+
+def _pool_play(args):
+    version, weights, *game = args
+    return _WORKER[0].play(version, lambda: weights, *game)
 
 
 class SelfPlay:
@@ -127,7 +134,7 @@ class SelfPlay:
             ctx = mp.get_context("spawn")
             self.pool = ctx.Pool(
                 sp.workers,
-                initializer=_worker_init,
+                initializer=_pool_init,
                 initargs=(cfg, sp.worker_cpus),
             )
 
@@ -146,7 +153,7 @@ class SelfPlay:
             (self.version, weights, g, seed, sp.noise, sp.max_shots, sp.exploration_macro_eps)
             for g in game_ids
         ]
-        logs = self.pool.map(_worker_play, jobs, chunksize=1)
+        logs = self.pool.map(_pool_play, jobs, chunksize=1)
         return sorted(logs, key=lambda lg: lg.game_id)
 
     def close(self):

@@ -1,4 +1,9 @@
-"""``ninepool``: the command line. Every user mistake is one line on stderr and exit status 2."""
+"""``ninepool``: the command line. Every user mistake is one line on stderr and exit status 2.
+
+Subcommands are found through the ``ninepool.commands`` entry-point group: each entry point
+is a function ``add(subparsers)`` that adds its parser (with ``command``) and sets ``func``.
+This package registers simulate, render, eval, play and features; ``learn`` registers train.
+"""
 
 from __future__ import annotations
 
@@ -7,10 +12,20 @@ import json
 import os
 import sys
 import tempfile
+from importlib.metadata import entry_points
 
-import numpy as np
+from ninepool_ti import __version__
+from ninepool_ti.agents import make_agent
+from ninepool_ti.errors import InputError, NinepoolError
+from ninepool_ti.game import evaluate, macros, play_run
+from ninepool_ti.game.features import feature_sheet
+from ninepool_ti.io.animation import game_picture, render_game
+from ninepool_ti.io.plots import plot_hist
+from ninepool_ti.io.render import shot_picture
+from ninepool_ti.io.shotfile import load_shots, parse_shots, result_records, verdicts
+from ninepool_ti.physics import DEFAULT, make_table, noise_or_none, simulate_shots, validate
 
-from .errors import ConfigError, InputError, NinepoolError
+ENTRY_POINT_GROUP = "ninepool.commands"
 
 UNITS = """conventions (the same as pooltool's):
   SI units. Table frame: origin at the corner of the playing surface at the cushion noses,
@@ -22,7 +37,7 @@ UNITS = """conventions (the same as pooltool's):
   edge seen from behind the cue, b = +1 the top); a^2 + b^2 <= 0.36 (beyond is a miscue)."""
 
 
-def _write_json_atomic(path: str, obj) -> None:
+def write_json_atomic(path: str, obj) -> None:
     d = os.path.dirname(os.path.abspath(path))
     os.makedirs(d, exist_ok=True)
     fd, tmp = tempfile.mkstemp(dir=d, suffix=".tmp")
@@ -37,11 +52,6 @@ def _set_arch(args):
 
 
 def cmd_simulate(args) -> int:
-    from .shotio import load_shots
-    from .shots import simulate_shots
-    from .table import BALL_IDS, make_table
-    from .trajectory import paths
-
     batch = load_shots(args.input, args.table)
     table = make_table(batch.table)
     _set_arch(args)
@@ -55,94 +65,29 @@ def cmd_simulate(args) -> int:
         noise=_noise(batch.noise),
         seed=batch.seed,
     )
-    verdicts = _judge(batch, res) if args.rules else None
-    out = []
-    for k, sid in enumerate(batch.ids):
-        r = {"id": sid, **res.summary(k)}
-        if verdicts is not None:
-            r["verdict"] = verdicts[k].to_dict()
-        if batch.noise not in (None, "none"):
-            names = ("V0", "phi", "theta", "a", "b")
-            r["action_played"] = {f: round(float(v), 6) for f, v in zip(names, res.actions[k])}
-        if res.truncated[k]:
-            r["truncated"] = True
-        if args.trace:
-            ps = paths(res.trace, k, res.params, step=args.trace_step)
-            r["trace"] = {
-                BALL_IDS[b]: [[round(float(x), 5), round(float(y), 5)] for x, y in p]
-                for b, p in enumerate(ps)
-                if len(p) and batch.on_table[k, b]
-            }
-        out.append(r)
-    _write_json_atomic(args.output, {"table": table.name, "results": out})
+    judged = verdicts(batch, res) if args.rules else None
+    step = args.trace_step if args.trace else None
+    out = result_records(batch, res, judged, step)
+    write_json_atomic(args.output, {"table": table.name, "results": out})
     print(f"simulated {len(out)} shot(s) -> {args.output}")
     return 0
 
 
 def _noise(name):
-    if name in (None, "none"):
-        return None
-    from .noise import get_noise
-
     try:
-        return get_noise(name)
+        return noise_or_none(name)
     except NinepoolError as e:
         raise InputError(str(e), field="noise") from None
-
-
-def _judge(batch, res):
-    from . import rules
-
-    ctxs = []
-    for sid, shot in zip(batch.ids, batch.raw):
-        c = shot.get("context", {}) or {}
-        if not isinstance(c, dict):
-            raise InputError("must be an object", sid, "context")
-        bad = set(c) - {"break", "push_out", "fouls_in_a_row"}
-        if bad:
-            raise InputError(f"unknown key(s) {sorted(bad)}", sid, "context")
-        try:
-            ctxs.append(
-                rules.ShotContext(
-                    is_break=bool(c.get("break", False)),
-                    push_out=bool(c.get("push_out", False)),
-                    push_out_allowed=bool(c.get("push_out", False)),
-                    fouls_in_a_row=int(c.get("fouls_in_a_row", 0)),
-                )
-            )
-        except InputError as e:
-            raise InputError(str(e), sid, "context") from None
-    if not batch.on_table[:, 1:].any(1).all():
-        k = int(np.argmin(batch.on_table[:, 1:].any(1)))
-        raise InputError(
-            "--rules nine-ball needs an object ball on the table", batch.ids[k], "balls"
-        )
-    return rules.judge_batch(res, batch.on_table, ctxs)
-
-
-def _import_rl(name):
-    """``--agent rl`` lives in learn/ (torch): the CLI may reach up into it, lazily."""
-    if name == "rl":
-        try:
-            import learn.agent  # noqa: F401
-        except ImportError as e:
-            raise ConfigError(f"the rl agent needs torch and the learn package: {e}") from None
 
 
 def _make_agent(args):
     """The agent of ``--agent`` (a name or ``name:key=value,...``), with ``--noise`` for the
     planners and ``--checkpoint`` for rl unless the spec sets them."""
-    from .agents import make_agent, parse_spec
-
-    _import_rl(parse_spec(args.agent)[0])
     kw = {"checkpoint": args.checkpoint} if args.checkpoint else {}
     return make_agent(args.agent, noise=args.noise, **kw)
 
 
 def cmd_eval(args) -> int:
-    from .evaluate import evaluate, plot_hist
-    from .table import make_table
-
     _set_arch(args)
     agent = _make_agent(args)
     summary = evaluate(
@@ -155,7 +100,7 @@ def cmd_eval(args) -> int:
         agent_name=args.agent,
     )
     if args.json:
-        _write_json_atomic(args.json, summary)
+        write_json_atomic(args.json, summary)
     png = args.png or (os.path.splitext(args.json)[0] + ".png" if args.json else None)
     if png:
         plot_hist([summary], png)
@@ -171,10 +116,6 @@ def cmd_eval(args) -> int:
 
 
 def cmd_play(args) -> int:
-    from .evaluate import play_run
-    from .replay import game_picture, render_game
-    from .table import make_table
-
     if os.path.splitext(args.output)[1].lower() not in (".gif", ".mp4"):
         raise InputError(f"--output must end in .gif or .mp4, not {args.output!r}")
     _set_arch(args)
@@ -190,11 +131,6 @@ def cmd_play(args) -> int:
 
 
 def cmd_features(args) -> int:
-    from .aiming import macros
-    from .features import feature_sheet
-    from .shotio import parse_shots
-    from .table import make_table
-
     try:
         with open(args.state) as f:
             doc = json.load(f)
@@ -207,9 +143,6 @@ def cmd_features(args) -> int:
     shot = {"id": "state", "balls": doc["balls"], "action": {"V0": 1.0, "phi": 0.0}}
     batch = parse_shots({"table": doc.get("table", "9ft"), "shots": [shot]})
     table = make_table(batch.table)
-    from .params import DEFAULT
-    from .shots import validate
-
     validate(batch.balls, batch.on_table, batch.actions, table, DEFAULT, ["state"])
     om = macros(batch.balls[0], batch.on_table[0], table)
     if not om:
@@ -222,75 +155,7 @@ def cmd_features(args) -> int:
     return 0
 
 
-def cmd_train(args) -> int:
-    # The CLI reaches up into learn/ lazily: ninepool_ti itself never imports torch.
-    try:
-        from learn import config as C
-        from learn.train import fresh_dir, train
-    except ImportError as e:
-        raise ConfigError(f"training needs torch and the learn package: {e}") from None
-    import time
-
-    cfg = C.load(args.config, args.set or ())
-    if args.time_budget is not None:
-        cfg.train.time_budget_s = args.time_budget
-    if args.iterations is not None:
-        cfg.train.iterations = args.iterations
-    _apply_backend(cfg, args)
-    run_dir = args.run_dir or os.path.join(
-        "runs", f"{cfg.name}__{cfg.train.seed}__{time.strftime('%Y%m%d-%H%M%S')}"
-    )
-    if args.resume:
-        if not args.run_dir:
-            raise ConfigError("--resume needs --run-dir runs/NAME")
-        if not args.config_given:
-            cfg = C.load(os.path.join(run_dir, "config.yaml"), args.set or ())
-            _apply_backend(cfg, args)
-    elif os.path.exists(os.path.join(run_dir, "ckpt.pt")) and not args.fresh:
-        raise ConfigError(
-            f"{run_dir} holds a run: pass --resume to continue or --fresh to start over"
-        )
-    elif args.fresh:
-        fresh_dir(run_dir)
-    summary = train(
-        cfg, run_dir, resume=args.resume, progress=not args.quiet, final_eval=not args.no_eval
-    )
-    ev = summary.get("eval")
-    msg = (
-        f"{summary['iterations']} iterations, {summary['games']} games, "
-        f"{summary['tuples']} tuples, {summary['updates']} updates in {summary['wall_s']:.0f} s"
-    )
-    if ev:
-        lo, hi = ev["run_out_ci95"]
-        msg += (
-            f"; held-out run-out {ev['run_out_rate']:.1%} [{lo:.1%}, {hi:.1%}] over "
-            f"{ev['games']} games"
-        )
-    print(f"{msg}; run in {run_dir}")
-    return 0
-
-
-def _apply_backend(cfg, args):
-    """--backend / --address / --workers over the config's train.backend, train.address and
-    selfplay.workers."""
-    if args.backend:
-        cfg.train.backend = args.backend
-    if args.address is not None:
-        if cfg.train.backend != "ray":
-            raise ConfigError("--address is for --backend ray")
-        cfg.train.address = args.address
-    if args.workers is not None:
-        if args.workers < 0:
-            raise ConfigError(f"--workers must be 0 or more, not {args.workers}")
-        cfg.selfplay.workers = args.workers
-
-
 def cmd_render(args) -> int:
-    from .render import shot_picture
-    from .shotio import load_shots
-    from .shots import simulate_shots
-    from .table import make_table
-
     batch = load_shots(args.input, args.table)
     if args.shot not in batch.ids:
         raise InputError(f"no shot with id {args.shot!r} in {args.input}", field="--shot")
@@ -314,28 +179,25 @@ def cmd_render(args) -> int:
     return 0
 
 
-def build_parser() -> argparse.ArgumentParser:
-    p = argparse.ArgumentParser(
-        prog="ninepool",
-        description="ninepool: a batched pool simulator and an agent that learns nine-ball.",
+def command(sub, name: str, help_: str, func) -> argparse.ArgumentParser:
+    """Add subcommand ``name`` (its ``--help`` shows ``help_`` and the conventions)."""
+    sp = sub.add_parser(
+        name,
+        help=help_,
+        description=help_.replace("%%", "%"),  # help is %-formatted, a description not
         epilog=UNITS,
         formatter_class=argparse.RawDescriptionHelpFormatter,
     )
-    sub = p.add_subparsers(dest="command", metavar="COMMAND")
+    sp.set_defaults(func=func)
+    return sp
 
-    def add(name, help_, func):
-        sp = sub.add_parser(
-            name,
-            help=help_,
-            description=help_.replace("%%", "%"),  # help is %-formatted, a description not
-            epilog=UNITS,
-            formatter_class=argparse.RawDescriptionHelpFormatter,
-        )
-        sp.set_defaults(func=func)
-        return sp
 
-    s = add(
-        "simulate", "simulate the shots of a JSON file in one batched kernel launch", cmd_simulate
+def add_simulate(sub) -> None:
+    s = command(
+        sub,
+        "simulate",
+        "simulate the shots of a JSON file in one batched kernel launch",
+        cmd_simulate,
     )
     s.add_argument("--input", required=True, help="shots JSON (see README: 'Shot files')")
     s.add_argument("--output", required=True, help="results JSON to write")
@@ -354,8 +216,13 @@ def build_parser() -> argparse.ArgumentParser:
         "'context': {break, push_out, fouls_in_a_row})",
     )
 
-    r = add(
-        "render", "draw one shot of a JSON file: table, balls and traced paths (PNG)", cmd_render
+
+def add_render(sub) -> None:
+    r = command(
+        sub,
+        "render",
+        "draw one shot of a JSON file: table, balls and traced paths (PNG)",
+        cmd_render,
     )
     r.add_argument("--input", required=True, help="shots JSON")
     r.add_argument("--shot", required=True, help="id of the shot to draw")
@@ -363,7 +230,11 @@ def build_parser() -> argparse.ArgumentParser:
     r.add_argument("--table", choices=["9ft", "7ft"], help="override the file's table")
     r.add_argument("--arch", choices=["cpu", "cuda"], help="Taichi backend")
     r.add_argument("--scale", type=float, default=300.0, help="pixels per metre (300)")
-    e = add(
+
+
+def add_eval(sub) -> None:
+    e = command(
+        sub,
         "eval",
         "the paper's run-out protocol: random break, then the agent shoots until it "
         "misses or fouls; writes the run-out rate, its 95%% interval and Fig. 6",
@@ -385,8 +256,13 @@ def build_parser() -> argparse.ArgumentParser:
     e.add_argument("--arch", choices=["cpu", "cuda"], help="Taichi backend")
     e.add_argument("--quiet", action="store_true", help="no progress bar")
 
-    pl = add(
-        "play", "play one run-out game and render it (GIF or MP4, plus a PNG summary)", cmd_play
+
+def add_play(sub) -> None:
+    pl = command(
+        sub,
+        "play",
+        "play one run-out game and render it (GIF or MP4, plus a PNG summary)",
+        cmd_play,
     )
     pl.add_argument("--agent", default="greedy", help="as for eval: a name, options after ':'")
     pl.add_argument("--seed", type=int, default=0)
@@ -400,49 +276,10 @@ def build_parser() -> argparse.ArgumentParser:
     pl.add_argument("--table", choices=["9ft", "7ft"], default="9ft")
     pl.add_argument("--arch", choices=["cpu", "cuda"], help="Taichi backend")
 
-    t = add(
-        "train",
-        "train the agent: self-play with the planner and the current nets, replay, Adam "
-        "updates, checkpoints, metrics and plots in a run directory",
-        cmd_train,
-    )
-    t.add_argument(
-        "--config",
-        default="configs/cpu.yaml",
-        help="YAML config (configs/paper.yaml, cpu.yaml, smoke.yaml)",
-    )
-    t.add_argument("--run-dir", help="run directory (default runs/NAME__SEED__TIME)")
-    t.add_argument("--resume", action="store_true", help="continue the run in --run-dir")
-    t.add_argument(
-        "--set",
-        action="append",
-        metavar="SECTION.KEY=VALUE",
-        help="override a config value, e.g. --set selfplay.noise=fastfiz (repeatable)",
-    )
-    t.add_argument("--fresh", action="store_true", help="delete --run-dir first")
-    t.add_argument("--time-budget", type=float, help="stop after this many seconds")
-    t.add_argument("--iterations", type=int, help="override train.iterations")
-    t.add_argument("--no-eval", action="store_true", help="skip the final evaluation")
-    t.add_argument("--quiet", action="store_true", help="no progress bar")
-    t.add_argument(
-        "--backend",
-        choices=["local", "ray"],
-        help="where self-play runs: local spawned processes (default) or Ray actors "
-        "(pip install 'ninepool[ray]'); same seed and worker count, same run",
-    )
-    t.add_argument(
-        "--address",
-        help="ray only: cluster to join ('auto' = the one `ray start` made here; "
-        "'ray://HOST:10001'); default: start a local Ray instance",
-    )
-    t.add_argument(
-        "--workers",
-        type=int,
-        help="self-play workers (override selfplay.workers; local 0 = in-process, "
-        "ray 0 = one per cluster CPU)",
-    )
 
-    f = add(
+def add_features(sub) -> None:
+    f = command(
+        sub,
         "features",
         "draw the ten input planes of the paper's Table I for a state (Fig. 1)",
         cmd_features,
@@ -450,6 +287,45 @@ def build_parser() -> argparse.ArgumentParser:
     f.add_argument("--state", required=True, help='state JSON: {"balls": {"cue": [x, y], ...}}')
     f.add_argument("--macro", type=int, default=0, help="which macro of Omega(s) (0 = easiest)")
     f.add_argument("--output", required=True, help="PNG sheet to write")
+
+
+BUILTIN = {
+    "simulate": add_simulate,
+    "render": add_render,
+    "eval": add_eval,
+    "play": add_play,
+    "features": add_features,
+}
+
+
+def _commands() -> dict:
+    """name -> add(subparsers): the entry-point group, and this package's own commands where
+    the group lacks them (a source tree that was never installed)."""
+    found = {ep.name: ep for ep in entry_points(group=ENTRY_POINT_GROUP)}
+    out = dict(BUILTIN)
+    for name, ep in sorted(found.items()):
+        if name not in BUILTIN:
+            out[name] = ep
+    return out
+
+
+def build_parser() -> argparse.ArgumentParser:
+    p = argparse.ArgumentParser(
+        prog="ninepool",
+        description="ninepool: a batched pool simulator and an agent that learns nine-ball.",
+        epilog=UNITS,
+        formatter_class=argparse.RawDescriptionHelpFormatter,
+    )
+    p.add_argument("--version", action="version", version=f"ninepool {__version__}")
+    sub = p.add_subparsers(dest="command", metavar="COMMAND")
+    for name, add in _commands().items():
+        if not callable(add):  # an entry point: import its package now
+            try:
+                add = add.load()
+            except ImportError as e:
+                print(f"ninepool: command {name!r} unavailable: {e}", file=sys.stderr)
+                continue
+        add(sub)
     return p
 
 
@@ -466,8 +342,7 @@ def _positive(s):
 def main(argv=None) -> int:
     parser = build_parser()
     args = parser.parse_args(argv)
-    if getattr(args, "command", None) == "train":
-        args.config_given = "--config" in (argv if argv is not None else sys.argv)
+    args.argv = list(sys.argv[1:] if argv is None else argv)
     if not getattr(args, "func", None):
         parser.print_help()
         return 2

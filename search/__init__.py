@@ -2,50 +2,29 @@
 
 A standalone (numpy-only) implementation of the search of Chen & Li, "Macro and Micro
 Reinforcement Learning for Playing Nine-ball Pool" (§III-C, Algorithm 1). Plug a game in by
-implementing ``MacroGame`` (and ``NoisyMacroGame`` for the robust option) and an
-``Evaluator``; call ``plan``. See docs/search.md.
+implementing ``MacroGame`` (``BatchMacroGame`` to simulate rows of several macros in one call,
+``NoisyMacroGame`` for the robust option) and an ``Evaluator``; call ``plan``. See
+docs/search.md. These twelve names are the public API; the modules behind them (``config``,
+``planner``, ``protocols``, ``renewal``, ``select``, ``tree``) hold the rest.
 """
 
-from search.config import STOPPING_ANYTIME, STOPPING_TTEST, SearchConfig
-from search.planner import (
-    STOPPED_BY_MAX_TRIALS,
-    STOPPED_BY_RENEWAL,
-    Decision,
-    SearchStats,
-    Trials,
-    plan,
-)
+from search.config import SearchConfig
+from search.planner import Decision, SearchStats, Trials, plan
 from search.protocols import BatchMacroGame, Evaluator, MacroGame, MicroSpace, NoisyMacroGame
-from search.renewal import RenewalRule, Verdict, anytime_margin, ttest_margin
-from search.select import select_batch, select_macro, ucb_scores
-from search.tree import NO_CHILD, NO_PARENT, NOT_A_TRIAL, ROOT, UNEXPANDED, Tree
+from search.renewal import RenewalRule
+from search.tree import Tree
 
 __all__ = [
-    "BatchMacroGame",
-    "Decision",
-    "Evaluator",
-    "MacroGame",
-    "MicroSpace",
-    "NO_CHILD",
-    "NO_PARENT",
-    "NOT_A_TRIAL",
-    "NoisyMacroGame",
-    "ROOT",
-    "RenewalRule",
-    "STOPPED_BY_MAX_TRIALS",
-    "STOPPED_BY_RENEWAL",
-    "STOPPING_ANYTIME",
-    "STOPPING_TTEST",
+    "plan",
     "SearchConfig",
+    "Decision",
     "SearchStats",
     "Trials",
+    "MacroGame",
+    "BatchMacroGame",
+    "NoisyMacroGame",
+    "Evaluator",
+    "MicroSpace",
+    "RenewalRule",
     "Tree",
-    "UNEXPANDED",
-    "Verdict",
-    "anytime_margin",
-    "plan",
-    "select_batch",
-    "select_macro",
-    "ttest_margin",
-    "ucb_scores",
 ]

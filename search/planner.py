@@ -32,7 +32,7 @@ import numpy as np
 
 from search.config import SearchConfig
 from search.protocols import Evaluator, MacroGame, MicroSpace
-from search.renewal import RenewalRule, Verdict
+from search.renewal import RenewalRule, RenewalStep
 from search.select import select_batch
 from search.tree import NO_CHILD, NOT_A_TRIAL, ROOT, Tree
 
@@ -248,7 +248,7 @@ def plan(
         # (k was capped above, so max_trials can only be reached on the last row).
         first_trial = rule.l + 1
         kept, verdict = rule.feed(values)
-        if verdict is Verdict.STOP:
+        if verdict is RenewalStep.STOP:
             stopped_by = STOPPED_BY_RENEWAL
         elif max_trials is not None and rule.l >= max_trials:
             stopped_by = STOPPED_BY_MAX_TRIALS

@@ -35,7 +35,7 @@ from typing import Iterable, List, Optional, Tuple
 from search.config import STOPPING_ANYTIME, STOPPING_TTEST, SearchConfig
 
 
-class Verdict(enum.Enum):
+class RenewalStep(enum.Enum):
     """What the renewal rule says after a trial value."""
 
     CONTINUE = "continue"
@@ -139,11 +139,11 @@ class RenewalRule:
             return anytime_margin(sd, n, self.anytime_alpha, self.anytime_rho)
         return ttest_margin(sd, n, self.t_multiplier)
 
-    def update(self, q: float) -> Verdict:
+    def update(self, q: float) -> RenewalStep:
         """Feed the value of trial ``l + 1``; returns what Algorithm 1 does next."""
         return self.feed((q,))[1]
 
-    def feed(self, values: Iterable[float]) -> Tuple[int, Verdict]:
+    def feed(self, values: Iterable[float]) -> Tuple[int, RenewalStep]:
         """Feed trial values in order, as ``update`` one by one, until the rule says STOP.
 
         Returns ``(used, verdict)``: how many values were taken (all of them, or up to and
@@ -164,7 +164,7 @@ class RenewalRule:
             and (ttest_margin, _sample_sd) == _INLINED
         )
         t_multiplier = self.t_multiplier if inline else None
-        verdict, used = Verdict.CONTINUE, 0
+        verdict, used = RenewalStep.CONTINUE, 0
         try:
             for q in values:
                 q = float(q)
@@ -186,13 +186,13 @@ class RenewalRule:
                     self.refreshes.append(l)
                     # The new window {Q_i : l* < i <= l} is empty.
                     mean = m2 = 0.0
-                    verdict = Verdict.REFRESH
+                    verdict = RenewalStep.REFRESH
                 elif n > max_steps:
                     self.stop_trial = l
-                    verdict = Verdict.STOP
+                    verdict = RenewalStep.STOP
                     break
                 else:
-                    verdict = Verdict.CONTINUE
+                    verdict = RenewalStep.CONTINUE
         finally:
             # Also on a bad value: the rule holds the trials before it.
             self.l, self.l_star, self.q_star, self._mean, self._m2 = l, l_star, q_star, mean, m2

@@ -1,31 +1,8 @@
-import os
-
 import numpy as np
 import pytest
+from helpers import simulate_one
 
-os.environ.setdefault("TI_SKIP_VERSION_CHECK", "ON")
-
-from ninepool_ti import BALL_IDS, simulate_shots  # noqa: E402
-from ninepool_ti.params import DEFAULT  # noqa: E402
-
-R = DEFAULT.ball.R
-
-
-def shot_arrays(balls: dict, action, n=1):
-    """Arrays for simulate_shots from {"cue": (x, y), "1": ...} and (V0, phi, theta, a, b)."""
-    b = np.zeros((n, 10, 2))
-    on = np.zeros((n, 10), bool)
-    for k, xy in balls.items():
-        i = BALL_IDS.index(k)
-        b[:, i] = xy
-        on[:, i] = True
-    a = np.tile(np.asarray(action, dtype=np.float64), (n, 1))
-    return b, on, a
-
-
-def simulate_one(balls: dict, action, **kw):
-    b, on, a = shot_arrays(balls, action)
-    return simulate_shots(b, on, a, **kw)
+from ninepool_ti.game import rack_nine, random_actions, random_layouts
 
 
 @pytest.fixture
@@ -36,8 +13,6 @@ def sim_one():
 @pytest.fixture(scope="session")
 def random_batch():
     """2048 random layouts and shots (the benchmark's distribution)."""
-    from ninepool_ti.layouts import random_actions, random_layouts
-
     rng = np.random.default_rng(1234)
     n = 2048
     balls = random_layouts(n, rng)
@@ -49,8 +24,6 @@ def random_batch():
 @pytest.fixture(scope="session")
 def breaks_batch():
     """512 full-rack breaks from random spots behind the head string."""
-    from ninepool_ti.layouts import rack_nine
-
     rng = np.random.default_rng(99)
     n = 512
     balls = np.stack([rack_nine(rng) for _ in range(n)])

@@ -6,15 +6,15 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from ..aiming import Macro
-from ..game import GameState, free_spot_for_cue
-from ..params import DEFAULT
-from ..rules import valid_placement
-from ..table import Table
+from ninepool_ti.game.omega.geometry import Macro
+from ninepool_ti.game.rules import valid_placement
+from ninepool_ti.game.state import GameState, free_spot_for_cue
+from ninepool_ti.physics.params import DEFAULT
+from ninepool_ti.physics.table import Table
 
 
 @dataclass
-class Decision:
+class Choice:
     """A chosen shot: action (V0, phi, theta, a, b), the macro it came from, and notes."""
 
     action: np.ndarray  # [5]
@@ -27,7 +27,7 @@ class Agent:
 
     name = "agent"
 
-    def decide(self, state: GameState, table: Table, rng: np.random.Generator) -> Decision:
+    def decide(self, state: GameState, table: Table, rng: np.random.Generator) -> Choice:
         raise NotImplementedError
 
     def place(self, state: GameState, table: Table, rng: np.random.Generator) -> np.ndarray:

@@ -11,12 +11,12 @@ from __future__ import annotations
 
 import numpy as np
 
-from .. import rules
-from ..aiming import difficulties, macros, macros_batch, natural_speed
-from ..noise import get_noise
-from ..shots import simulate_shots
-from . import register
-from .base import Agent, Decision
+from ninepool_ti.agents.base import Agent, Choice
+from ninepool_ti.agents.registry import register
+from ninepool_ti.game import rules
+from ninepool_ti.game.omega import difficulties, macros, macros_batch, natural_speed, with_sweeps
+from ninepool_ti.physics.noise import noise_or_none
+from ninepool_ti.physics.shots import simulate_shots
 
 SPEED_FACTORS = (0.8, 1.0, 1.3, 1.7, 2.2)
 DRAWS = (-0.45, -0.2, 0.0, 0.2, 0.45)
@@ -52,7 +52,7 @@ class GreedyAgent(Agent):
     ):
         self.n_macros = n_macros
         self.sweep = sweep  # off: the baseline as published; on: mcts's snooker escapes too
-        self.noise = None if noise in (None, "none") else get_noise(noise)
+        self.noise = noise_or_none(noise)
         self.robust = robust
         self.top = top
 
@@ -61,8 +61,6 @@ class GreedyAgent(Agent):
         om = macros(state.balls, state.on_table, table)[: self.n_macros]
         swept = 0
         if self.sweep:
-            from ..escape import with_sweeps
-
             om, swept = with_sweeps(om, state.balls, state.on_table, table)
             om = om[: self.n_macros]
         acts, owner = [], []
@@ -97,7 +95,7 @@ class GreedyAgent(Agent):
             mean = s2.reshape(len(top), self.robust).mean(1)
             best = int(top[np.argmax(mean)])
             n_sim += len(rep)
-        return Decision(
+        return Choice(
             acts[best],
             om[owner[best]],
             {"n_simulated": n_sim, "value": float(score[best]), "n_macros": len(om)},

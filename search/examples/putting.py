@@ -30,9 +30,7 @@ from typing import List, Optional, Sequence, Tuple
 
 import numpy as np
 
-from search.config import SearchConfig
-from search.planner import plan
-from search.protocols import MicroSpace
+from search import MicroSpace, SearchConfig, plan
 
 TABLE_WIDTH = 2.0  # m, x extent
 TABLE_HEIGHT = 1.0  # m, y extent

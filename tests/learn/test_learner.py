@@ -8,12 +8,12 @@ import torch
 
 from learn.learner import Learner, LearnerConfig, load_net, read_checkpoint
 from learn.nets import build_net, default_micros
-from learn.replay import Batch, ReplayBuffer, Transition
-from ninepool_ti.adapter import MICRO_HIGH, MICRO_LOW
-from ninepool_ti.aiming import macros_batch
-from ninepool_ti.features import features
-from ninepool_ti.layouts import random_layouts
-from ninepool_ti.table import make_table
+from learn.replay_buffer import Batch, ReplayBuffer, Transition
+from ninepool_ti.game.features import features
+from ninepool_ti.game.omega.geometry import macros_batch
+from ninepool_ti.game.racks import random_layouts
+from ninepool_ti.game.search_game import MICRO_HIGH, MICRO_LOW
+from ninepool_ti.physics.table import make_table
 
 TABLE = make_table("9ft")
 TINY = dict(channels=(8, 8, 16, 16, 16, 16), dense=32)

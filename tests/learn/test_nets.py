@@ -5,8 +5,8 @@ import pytest
 import torch
 
 from learn.nets import SMALL, NetConfig, QPiNet, build_net, default_micros
-from ninepool_ti.adapter import MICRO_HIGH, MICRO_LOW
-from ninepool_ti.features import N_PLANES, H, W
+from ninepool_ti.game.features import N_PLANES, H, W
+from ninepool_ti.game.search_game import MICRO_HIGH, MICRO_LOW
 
 LOW = torch.tensor(MICRO_LOW, dtype=torch.float32)
 HIGH = torch.tensor(MICRO_HIGH, dtype=torch.float32)
@@ -135,8 +135,8 @@ def test_build_net_from_dict_round_trip_and_errors():
 
 
 def test_default_micros_are_in_the_box():
-    from ninepool_ti.aiming import macros_batch
-    from ninepool_ti.layouts import random_layouts
+    from ninepool_ti.game.omega.geometry import macros_batch
+    from ninepool_ti.game.racks import random_layouts
 
     balls = random_layouts(2, np.random.default_rng(0))
     ms = [m for ms in macros_batch(balls, np.ones((2, 10), bool)) for m in ms]
@@ -150,7 +150,7 @@ def test_q_residual_starts_at_the_heuristic_prior_and_stays_in_range():
     import torch
 
     from learn.nets import build_net, prior_q
-    from ninepool_ti.aiming import Macro
+    from ninepool_ti.game.omega.geometry import Macro
 
     net = build_net(channels=(4, 4, 4, 4, 4, 4), dense=8, q_residual=True)
     x = torch.rand(3, 10, 125, 62)

@@ -3,7 +3,7 @@
 import numpy as np
 import pytest
 
-from learn.replay import (
+from learn.replay_buffer import (
     FIELDS,
     Batch,
     ReplayBuffer,
@@ -11,11 +11,12 @@ from learn.replay import (
     macro_to_record,
     record_to_macro,
 )
-from ninepool_ti.aiming import KINDS, Macro, lowest_ball, macros_batch, safe_macros
-from ninepool_ti.features import features
-from ninepool_ti.layouts import random_layouts
-from ninepool_ti.params import DEFAULT
-from ninepool_ti.table import make_table
+from ninepool_ti.game.features import features
+from ninepool_ti.game.omega import KINDS, Macro, macros_batch, safe_macros
+from ninepool_ti.game.racks import random_layouts
+from ninepool_ti.game.rules import ball_on
+from ninepool_ti.physics.params import DEFAULT
+from ninepool_ti.physics.table import make_table
 
 TABLE = make_table("9ft")
 R = DEFAULT.ball.R
@@ -28,7 +29,7 @@ def some_macros(n_states=6, seed=0):
     on[:, 5:] = rng.random((n_states, 5)) < 0.5
     om = macros_batch(balls, on, TABLE)
     for s, ms in enumerate(om):  # safe hits appear only where nothing else does: add them
-        ms += safe_macros(balls[s], on[s], int(lowest_ball(on[s : s + 1])[0]), TABLE, R)
+        ms += safe_macros(balls[s], on[s], int(ball_on(on[s])), TABLE, R)
     return balls, on, om
 
 

@@ -74,7 +74,7 @@ def test_smoke_run_writes_the_run_directory_and_losses_fall(smoke_run):
 def test_the_checkpoint_reloads_and_plays(smoke_run):
     d, _ = smoke_run
     from ninepool_ti.agents import get_agent
-    from ninepool_ti.evaluate import evaluate
+    from ninepool_ti.game.runout import evaluate
 
     agent = get_agent("rl", checkpoint=str(d / "ckpt.pt"))
     res = evaluate(agent, games=2, seed=5, progress=False, agent_name="rl")
@@ -166,7 +166,7 @@ def test_the_rl_agent_adds_sweep_macros_when_its_config_says_so():
     from learn.agent import RLAgent
     from learn.nets import build_net
     from ninepool_ti import make_table
-    from ninepool_ti.evaluate import random_break
+    from ninepool_ti.game.runout import random_break
 
     table = make_table("9ft")
     state, _ = random_break(np.random.default_rng([7, 1]), table, False)  # a snooker

@@ -7,7 +7,8 @@ import numpy as np
 import pytest
 from search_testkit import ONE_DIM, CountingEvaluator, SequenceGame
 
-from search import NOT_A_TRIAL, ROOT, MicroSpace, SearchConfig, plan
+from search import MicroSpace, SearchConfig, plan
+from search.tree import NOT_A_TRIAL, ROOT
 
 # --- robust ---------------------------------------------------------------------------
 

@@ -7,16 +7,10 @@ import numpy as np
 import pytest
 from search_testkit import ONE_DIM, CountingEvaluator, MicroHashGame, SequenceGame
 
-from search import (
-    NO_CHILD,
-    ROOT,
-    STOPPED_BY_MAX_TRIALS,
-    STOPPED_BY_RENEWAL,
-    RenewalRule,
-    SearchConfig,
-    Verdict,
-    plan,
-)
+from search import RenewalRule, SearchConfig, plan
+from search.planner import STOPPED_BY_MAX_TRIALS, STOPPED_BY_RENEWAL
+from search.renewal import RenewalStep
+from search.tree import NO_CHILD, ROOT
 
 SCRIPT = np.random.default_rng(42).uniform(-1.0, 1.0, size=20000)
 
@@ -24,7 +18,7 @@ SCRIPT = np.random.default_rng(42).uniform(-1.0, 1.0, size=20000)
 def _expected_stop(values, config):
     rule = RenewalRule.from_config(config)
     for q in values:
-        if rule.update(q) is Verdict.STOP:
+        if rule.update(q) is RenewalStep.STOP:
             return rule.stop_trial, rule.refreshes
     raise AssertionError("script too short")
 

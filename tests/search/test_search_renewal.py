@@ -5,9 +5,10 @@ import math
 import numpy as np
 import pytest
 
-from search import RenewalRule, SearchConfig, Verdict, anytime_margin, ttest_margin
+from search import RenewalRule, SearchConfig
+from search.renewal import RenewalStep, anytime_margin, ttest_margin
 
-R, C, S = Verdict.REFRESH, Verdict.CONTINUE, Verdict.STOP
+R, C, S = RenewalStep.REFRESH, RenewalStep.CONTINUE, RenewalStep.STOP
 
 
 def test_hand_worked_sequence():

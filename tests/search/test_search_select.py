@@ -5,7 +5,7 @@ import math
 import numpy as np
 import pytest
 
-from search import select_batch, select_macro, ucb_scores
+from search.select import select_batch, select_macro, ucb_scores
 
 
 def test_scores_match_hand_computation():

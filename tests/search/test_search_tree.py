@@ -3,7 +3,8 @@
 import numpy as np
 import pytest
 
-from search import NO_CHILD, NO_PARENT, NOT_A_TRIAL, ROOT, UNEXPANDED, Tree
+from search import Tree
+from search.tree import NO_CHILD, NO_PARENT, NOT_A_TRIAL, ROOT, UNEXPANDED
 
 
 def _root(tree, prior=(0.3, -0.2, 0.6)):

@@ -1,0 +1,295 @@
+"""A training run: its state and folder (``Run``), the loop both backends share, and the
+finish (last checkpoint, plots, final evaluation, ``summary.json``).
+
+A run directory holds ``config.yaml`` (resolved), ``metrics.jsonl`` (one row per iteration:
+losses/..., charts/...), TensorBoard events when ``tensorboard`` is installed, ``ckpt.pt``
+(nets, optimizer, replay, counters, RNG states; written atomically), ``shots.jsonl`` (every
+self-play shot, for the action plots) and the plots. Killed at any moment, ``--resume``
+restarts from the last checkpoint: the games after it are replayed exactly (game g is a
+function of the seed, g and the weights), so no game is lost and no tuple is counted twice.
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import time
+
+import numpy as np
+import torch
+
+from learn import config as C
+from learn.agent import RLAgent
+from learn.learner import Learner, read_checkpoint
+from learn.nets import build_net
+from learn.plots import plot_run
+from learn.replay_buffer import ReplayBuffer
+from learn.selfplay import SelfPlay
+from ninepool_ti import ConfigError, evaluate, get_agent
+from ninepool_ti.io import plot_hist
+from ninepool_ti.physics import is_noisy
+
+
+def _device(name: str) -> str:
+    if name == "auto":
+        return "cuda" if torch.cuda.is_available() else "cpu"
+    if name == "cuda" and not torch.cuda.is_available():
+        raise ConfigError("train.device is cuda but torch sees no CUDA device")
+    return name
+
+
+class Run:
+    """The state of a training run and its folder."""
+
+    def __init__(self, cfg: C.TrainConfig, run_dir: str, resume: bool = False):
+        self.cfg = cfg
+        self.dir = run_dir
+        tc = cfg.train
+        if tc.threads:
+            torch.set_num_threads(tc.threads)
+        self.device = _device(tc.device)
+        torch.manual_seed(tc.seed)
+        self.net = build_net(cfg.net)
+        self.learner = Learner(self.net, cfg.learner, device=self.device)
+        self.replay = ReplayBuffer(tc.replay_capacity)
+        self.rng = np.random.default_rng([tc.seed, 17])
+        self.iteration = 0
+        self.games = 0
+        self.run_outs = 0
+        self.wall = 0.0
+        self.history = []
+        self.ckpt = os.path.join(run_dir, "ckpt.pt")
+        if resume:
+            self._load()
+        else:
+            os.makedirs(run_dir, exist_ok=True)
+            C.dump(cfg, os.path.join(run_dir, "config.yaml"))
+            for f in ("metrics.jsonl", "shots.jsonl"):
+                open(os.path.join(run_dir, f), "w").close()
+        self.tb = None
+        try:
+            from torch.utils.tensorboard import SummaryWriter  # optional: tensorboard
+
+            self.tb = SummaryWriter(os.path.join(run_dir, "tb"))
+        except Exception:  # tensorboard not installed: metrics.jsonl only
+            self.tb = None
+
+    # --- checkpoints -------------------------------------------------------------------------
+    def save(self):
+        extra = {
+            "config": self.cfg.to_dict(),
+            "replay": self.replay.state_dict(),
+            "rng": self.rng.bit_generator.state,
+            "torch_rng": torch.get_rng_state(),
+            "counters": dict(
+                iteration=self.iteration, games=self.games, run_outs=self.run_outs, wall=self.wall
+            ),
+        }
+        self.learner.save_checkpoint(self.ckpt, extra)
+
+    def _load(self):
+        if not os.path.exists(self.ckpt):
+            raise ConfigError(f"--resume: no checkpoint in {self.dir}")
+        ck = read_checkpoint(self.ckpt, map_location=self.device)
+        saved = C.from_dict(ck["extra"]["config"], self.ckpt)
+        if saved.net.to_dict() != self.cfg.net.to_dict():
+            raise ConfigError("--resume: the config's net differs from the checkpoint's")
+        self.learner.load_state_dict(ck["learner"])
+        self.replay.load_state_dict(ck["extra"]["replay"])
+        self.rng.bit_generator.state = ck["extra"]["rng"]
+        torch.set_rng_state(ck["extra"]["torch_rng"])
+        c = ck["extra"]["counters"]
+        self.iteration, self.games, self.run_outs, self.wall = (
+            c["iteration"],
+            c["games"],
+            c["run_outs"],
+            c["wall"],
+        )
+        # Rows written after the checkpoint belong to iterations that will be replayed.
+        for f in ("metrics.jsonl", "shots.jsonl"):
+            path = os.path.join(self.dir, f)
+            if os.path.exists(path):
+                with open(path) as fh:
+                    rows = [json.loads(x) for x in fh if x.strip()]
+                keep = [r for r in rows if r.get("iteration", 0) <= self.iteration]
+                with open(path, "w") as fh:
+                    fh.writelines(json.dumps(r) + "\n" for r in keep)
+                if f == "metrics.jsonl":
+                    self.history = keep
+
+    # --- one iteration -----------------------------------------------------------------------
+    def iterate(self, selfplay: SelfPlay) -> dict:
+        cfg, tc = self.cfg, self.cfg.train
+        t0 = time.perf_counter()
+        ids = list(range(self.games, self.games + cfg.selfplay.games_per_iteration))
+        logs = selfplay.play(ids, tc.seed)
+        t_play = time.perf_counter() - t0
+        tuples = [tr for lg in logs for tr in lg.transitions]
+        self.replay.add(tuples)
+        self.games += len(logs)
+        iter_runs = sum(lg.run_out for lg in logs)
+        self.run_outs += iter_runs
+        losses = []
+        t1 = time.perf_counter()
+        if len(self.replay) >= tc.warmup_tuples:
+            for _ in range(tc.updates_per_iteration):
+                batch = self.replay.sample(cfg.learner.batch, self.rng)
+                losses.append(self.learner.step(batch))
+        t_learn = time.perf_counter() - t1
+        self.iteration += 1
+        self.wall += time.perf_counter() - t0
+        row = {
+            "iteration": self.iteration,
+            "games": self.games,
+            "tuples": self.replay.total_added,
+            "updates": self.learner.steps,
+        }
+        if losses:
+            for k in losses[0]:
+                row[f"losses/{k}"] = float(np.mean([x[k] for x in losses]))
+        row["charts/run_out_rate"] = iter_runs / max(len(logs), 1)
+        row["charts/pocketed_mean"] = float(np.mean([lg.pocketed for lg in logs]))
+        row["charts/games_per_hour"] = self.games / max(self.wall, 1e-9) * 3600
+        row["charts/decision_s"] = float(
+            sum(lg.decision_s for lg in logs) / max(sum(len(lg.shots) for lg in logs), 1)
+        )
+        row["time/selfplay_s"] = t_play
+        row["time/learn_s"] = t_learn
+        self._pending = (row, logs)
+        return row
+
+    def step(self, selfplay, extra=None) -> tuple:
+        """One whole iteration: play and learn, add ``extra()`` (read once the games are
+        played) to the row, commit it, run the periodic evaluation; returns (row, games,
+        run_outs)."""
+        row = self.iterate(selfplay)
+        if extra is not None:
+            row.update(extra())
+        self.commit()
+        after_iteration(self)
+        return row, self.games, self.run_outs
+
+    def commit(self):
+        """Checkpoint first, then the rows: a crash between the two only loses rows that the
+        resumed run writes again."""
+        row, logs = self._pending
+        tc = self.cfg.train
+        if self.iteration % max(tc.checkpoint_every, 1) == 0:
+            self.save()
+        with open(os.path.join(self.dir, "metrics.jsonl"), "a") as f:
+            f.write(json.dumps(row) + "\n")
+        with open(os.path.join(self.dir, "shots.jsonl"), "a") as f:
+            for lg in logs:
+                for s in lg.shots:
+                    f.write(
+                        json.dumps({"iteration": self.iteration, "game": lg.game_id, **s}) + "\n"
+                    )
+        self.history.append(row)
+        if self.tb is not None:
+            for k, v in row.items():
+                if "/" in k:
+                    self.tb.add_scalar(k, v, self.iteration)
+
+
+def loop(cfg: C.TrainConfig, iteration: int, step, progress: bool, on_iteration, ctx):
+    """The outer loop of both backends: ``step()`` -> (row, games, run_outs) runs one
+    iteration, until ``train.iterations`` or ``train.time_budget_s``, with the progress bar
+    and ``on_iteration(ctx, row)``. A step may return an earlier iteration than the last one
+    (a restarted learner resumed from its checkpoint): the bar follows it."""
+    tc = cfg.train
+    bar = None
+    if progress:
+        from tqdm import tqdm  # optional heavy dependency: loaded only for a progress bar
+
+        bar = tqdm(
+            total=tc.iterations,
+            initial=iteration,
+            desc=f"train {cfg.name}",
+            unit="it",
+            dynamic_ncols=True,
+        )
+    t_start = time.perf_counter()
+    try:
+        while iteration < tc.iterations:
+            if tc.time_budget_s and time.perf_counter() - t_start > tc.time_budget_s:
+                break
+            row, games, run_outs = step()
+            iteration = row["iteration"]
+            if on_iteration is not None:
+                on_iteration(ctx, row)
+            if bar is not None:
+                bar.n = iteration
+                bar.set_postfix(
+                    games=row["games"],
+                    tuples=row["tuples"],
+                    loss=f"{row.get('losses/loss_total', float('nan')):.3f}",
+                    run_out=f"{run_outs / max(games, 1):.2f}",
+                    gph=f"{row['charts/games_per_hour']:.0f}",
+                )
+    finally:
+        if bar is not None:
+            bar.close()
+
+
+def after_iteration(run: Run):
+    """The periodic held-out evaluation (``train.eval_every``)."""
+    tc = run.cfg.train
+    if tc.eval_every and run.iteration % tc.eval_every == 0:
+        _eval(run, tc.eval_games, "periodic")
+
+
+def finish(run: Run, final_eval: bool, extra: dict | None = None) -> dict:
+    """The last checkpoint, the plots, the final evaluation and ``summary.json``."""
+    tc = run.cfg.train
+    if run.iteration and (run.iteration % max(tc.checkpoint_every, 1)):
+        run.save()
+    summary = {
+        "run_dir": run.dir,
+        "iterations": run.iteration,
+        "games": run.games,
+        "tuples": run.replay.total_added,
+        "updates": run.learner.steps,
+        "selfplay_run_out_rate": run.run_outs / max(run.games, 1),
+        "wall_s": run.wall,
+        **(extra or {}),
+    }
+    summary["plots"] = plot_run(run.dir)
+    if final_eval:
+        summary["eval"] = _eval(run, tc.eval_games, "final")
+    with open(os.path.join(run.dir, "summary.json"), "w") as f:
+        json.dump(summary, f, indent=1)
+    if run.tb is not None:
+        run.tb.close()
+    return summary
+
+
+def _eval(run: Run, games: int, tag: str) -> dict:
+    """The held-out run-out protocol for the current nets (and mcts on the same games when
+    ``train.compare_mcts``); writes eval_TAG.json and the Fig. 6 picture eval_TAG.png."""
+    cfg = run.cfg
+    noise = cfg.selfplay.noise
+    agent = RLAgent.from_config(run.net, cfg, noise=noise, device=run.device)
+    seed = cfg.train.eval_seed
+    res = evaluate(agent, games=games, seed=seed, noise=noise, progress=False, agent_name="rl")
+    res["iteration"] = run.iteration
+    shown = [res]
+    if cfg.train.compare_mcts:
+        kw = {"noise": noise} if is_noisy(noise) else {}
+        base = evaluate(
+            get_agent("mcts", **kw),
+            games=games,
+            seed=seed,
+            noise=noise,
+            progress=False,
+            agent_name="mcts",
+        )
+        res["mcts"] = base
+        shown.append(base)
+    with open(os.path.join(run.dir, f"eval_{tag}.json"), "w") as f:
+        json.dump(res, f, indent=1)
+    plot_hist(
+        shown,
+        os.path.join(run.dir, f"eval_{tag}.png"),
+        title=f"run-out protocol after {run.games} self-play games",
+    )
+    return res

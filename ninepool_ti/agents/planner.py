@@ -1,0 +1,102 @@
+"""Players that think with the planner (``search.plan``) over the nine-ball game.
+
+``PlannerAgent`` builds the game, the root, the plan and the choice; what tells players apart
+is the evaluator. ``mcts`` is the paper's comparison player, "pure MCTS": the planner with the
+heuristic evaluator (``game.heuristics``), no learned Q or pi. ``learn`` registers ``rl``, the
+same planner with the trained nets.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from ninepool_ti.agents.base import Agent, Choice
+from ninepool_ti.agents.registry import register
+from ninepool_ti.game.heuristics import HeuristicEvaluator
+from ninepool_ti.game.search_game import NineBall, micros_to_actions
+from ninepool_ti.physics.noise import is_noisy
+from search import Decision, SearchConfig, plan
+
+
+class PlannerAgent(Agent):
+    """The planner with ``evaluator_for(table)`` on ``NineBall(table, noise, ...)``."""
+
+    def __init__(
+        self,
+        config: SearchConfig,
+        noise=None,
+        max_macros: int = 8,
+        sweep: bool = False,
+        noisy_trials: bool = False,
+    ):
+        self.config = config
+        self.game_noise = noise if is_noisy(noise) else None
+        self.max_macros = max_macros
+        self.sweep = sweep
+        self.noisy_trials = noisy_trials
+
+    def evaluator_for(self, table):
+        raise NotImplementedError
+
+    def plan(self, state, table, rng) -> tuple[Decision, NineBall]:
+        """(the planner's decision, the game it searched) for ``state``."""
+        seed = int(rng.integers(2**31))
+        game = NineBall(
+            table,
+            noise=self.game_noise,
+            max_macros=self.max_macros,
+            noisy_trials=self.noisy_trials,
+            seed=seed,
+            sweep=self.sweep,
+        )
+        root = game.root(state.balls, state.on_table)
+        d = plan(game, self.evaluator_for(table), root, self.config, rng=seed)
+        return d, game
+
+    def choose_macro(self, d: Decision, game: NineBall, rng):
+        """The macro to play: the planner's A*."""
+        return d.macro
+
+    def info(self, d: Decision, game: NineBall) -> dict:
+        return {"n_simulated": game.shots_simulated, "trials": d.num_trials, "value": d.value}
+
+    def decide(self, state, table, rng):
+        d, game = self.plan(state, table, rng)
+        macro = self.choose_macro(d, game, rng)
+        micro = np.asarray(d.micro, dtype=np.float64)
+        action = micros_to_actions(macro, micro[None])[0]
+        return Choice(action, macro, self.info(d, game))
+
+
+@register("mcts")
+class MCTSAgent(PlannerAgent):
+    def __init__(
+        self,
+        noise=None,
+        batch_size: int = 64,
+        max_steps: int = 200,
+        robust: int = 0,
+        robust_candidates: int = 8,
+        noisy_trials: bool = False,
+        sigma_deg: float | None = None,
+        max_macros: int = 8,
+        seed: int = 0,
+        sweep: bool = True,
+    ):
+        noisy = is_noisy(noise)
+        # Under execution noise the search ranks its best candidates by replays under noise.
+        config = SearchConfig(
+            batch_size=batch_size,
+            max_steps=max_steps,
+            robust=robust or (32 if noisy else 0),
+            robust_candidates=robust_candidates,
+            robust_across_macros=noisy,
+            # A sweep macro's policy is an exact shot found by simulation: try it as is.
+            mean_first=sweep,
+        )
+        super().__init__(config, noise, max_macros, sweep, noisy_trials)
+        sigma = sigma_deg if sigma_deg is not None else (0.3 if noisy else 0.1)
+        self.evaluator = HeuristicEvaluator(sigma)
+
+    def evaluator_for(self, table):
+        return self.evaluator

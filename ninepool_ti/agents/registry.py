@@ -1,0 +1,128 @@
+"""The agent registry: players by name (``get_agent("greedy")``) or by a spec with options
+(``make_agent("greedy:sweep=true,top=8")``).
+
+Built-in agents register with ``@register("name")``; another package adds its own through the
+``ninepool.agents`` entry-point group (``learn`` registers ``rl`` that way), loaded the first
+time a name is looked up.
+"""
+
+from __future__ import annotations
+
+import inspect
+import json
+from importlib.metadata import entry_points
+
+from ninepool_ti.agents.base import Agent
+from ninepool_ti.errors import ConfigError
+from ninepool_ti.physics.noise import is_noisy
+
+ENTRY_POINT_GROUP = "ninepool.agents"
+_REGISTRY: dict = {}
+_PLUGINS: dict = {}  # name -> entry point, not yet loaded
+
+
+def register(name: str):
+    def deco(cls):
+        _REGISTRY[name] = cls
+        cls.name = name
+        return cls
+
+    return deco
+
+
+def get_agent(name: str, **kw) -> Agent:
+    """An agent instance by registry name (extra keyword arguments go to its constructor).
+
+    Agents of other packages (``rl``, from ``learn``) are found through the ``ninepool.agents``
+    entry-point group and imported when first asked for."""
+    cls = _lookup(name)
+    if cls is None:
+        raise ConfigError(f"unknown agent {name!r}; choose one of {names()}")
+    return cls(**kw)
+
+
+def parse_spec(spec: str):
+    """``"name"`` or ``"name:key=value,key=value"`` -> ``(name, kwargs)``; values are read as
+    JSON where they parse (``true``, ``8``, ``0.3``), else kept as strings (``fastfiz``)."""
+    name, _, rest = str(spec).partition(":")
+    kw = {}
+    for item in filter(None, rest.split(",")):
+        key, eq, value = item.partition("=")
+        if not eq or not key:
+            raise ConfigError(f"agent option {item!r} in {spec!r} must be key=value")
+        try:
+            kw[key] = json.loads(value)
+        except json.JSONDecodeError:
+            kw[key] = value
+    return name, kw
+
+
+PLANS_FOR_NOISE = ("greedy", "mcts")  # agents that replay their candidates under the noise
+
+
+def make_agent(spec: str, noise=None, **defaults) -> Agent:
+    """``get_agent`` from a spec (``parse_spec``); ``defaults`` fill options the spec leaves
+    out, and so does ``noise`` (the execution noise the shots will meet) for the agents that
+    plan for it. An option the agent does not take is a ``ConfigError`` that lists the ones
+    it does."""
+    name, kw = parse_spec(spec)
+    if name in PLANS_FOR_NOISE and is_noisy(noise):
+        defaults = {"noise": noise, **defaults}
+    for k, v in defaults.items():
+        kw.setdefault(k, v)
+    cls = _lookup(name)
+    if cls is not None:
+        sig = inspect.signature(cls.__init__).parameters
+        params = [p for p in sig if p != "self"]
+        bad = sorted(set(kw) - set(params))
+        if bad and not any(p.kind is p.VAR_KEYWORD for p in sig.values()):
+            raise ConfigError(
+                f"agent {name!r} has no option {', '.join(map(repr, bad))}; it takes "
+                + ", ".join(params)
+            )
+        for key, value in kw.items():
+            default = sig[key].default if key in sig else None
+            _check_option(name, key, value, default)
+    return get_agent(name, **kw)
+
+
+def _check_option(agent: str, key: str, value, default) -> None:
+    """An option must have its default's type (a bool for a bool, a number for a number)."""
+    if isinstance(default, bool):
+        ok = isinstance(value, bool)
+        want = "true or false"
+    elif isinstance(default, int):
+        ok = isinstance(value, int) and not isinstance(value, bool)
+        want = "an integer"
+    elif isinstance(default, float):
+        ok = isinstance(value, (int, float)) and not isinstance(value, bool)
+        want = "a number"
+    else:
+        return  # None or a string default: the agent checks the value itself
+    if not ok:
+        raise ConfigError(f"agent {agent!r} option {key!r} must be {want}, not {value!r}")
+
+
+def names() -> list:
+    return sorted(set(_REGISTRY) | set(_plugins()))
+
+
+def _plugins() -> dict:
+    """The agents other packages declare, by name (entry points, read once)."""
+    if not _PLUGINS:
+        _PLUGINS.update({ep.name: ep for ep in entry_points(group=ENTRY_POINT_GROUP)})
+        _PLUGINS[None] = None  # read: an empty group is not read again
+    return {k: v for k, v in _PLUGINS.items() if k is not None}
+
+
+def _lookup(name: str):
+    """The class registered as ``name``, importing its plugin first if need be (or None)."""
+    if name not in _REGISTRY and name in _plugins():
+        ep = _plugins()[name]
+        try:
+            cls = ep.load()
+        except ImportError as e:
+            raise ConfigError(f"agent {name!r} cannot be loaded ({ep.value}): {e}") from None
+        if name not in _REGISTRY:
+            register(name)(cls)
+    return _REGISTRY.get(name)

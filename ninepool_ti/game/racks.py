@@ -1,0 +1,82 @@
+"""Random and standard ball layouts (numpy), used by the benchmark, tests and the game."""
+
+from __future__ import annotations
+
+import numpy as np
+
+from ninepool_ti.physics.params import DEFAULT
+from ninepool_ti.physics.table import Table, make_table
+
+
+def random_layouts(n: int, rng: np.random.Generator, table: Table | None = None, R=None, k=10):
+    """[n, 10, 2] centres of ``k`` balls spread uniformly over the cloth without overlap.
+
+    Balls keep one radius of clearance from the cushions and a small gap from each other.
+    """
+    table = table or make_table("9ft")
+    R = R or DEFAULT.ball.R
+    out = np.zeros((n, 10, 2))
+    lo = np.array([2 * R, 2 * R])
+    hi = np.array([table.w - 2 * R, table.l - 2 * R])
+    for s in range(n):
+        placed = []
+        while len(placed) < k:
+            p = lo + rng.random(2) * (hi - lo)
+            if all(np.hypot(*(p - q)) > 2 * R + 1e-3 for q in placed):
+                placed.append(p)
+        out[s, :k] = placed
+    return out
+
+
+def rack_nine(
+    rng: np.random.Generator | None = None,
+    table: Table | None = None,
+    R=None,
+    gap: float = 2e-6,
+    shuffle: bool = True,
+):
+    """A nine-ball diamond rack: [10, 2] centres (row 0 unused for the cue ball, set to the
+    head spot). The 1 sits on the foot spot at the apex, the 9 in the centre, the others at
+    random (WPA rule 3.2). Neighbours are separated by ``gap`` metres (a frozen rack)."""
+    table = table or make_table("9ft")
+    R = R or DEFAULT.ball.R
+    d = 2 * R + gap
+    apex = table.foot_spot
+    # Rows of the diamond from the apex away from the breaker: 1, 2, 3, 2, 1 balls.
+    rows = [1, 2, 3, 2, 1]
+    spots = []
+    for r, cnt in enumerate(rows):
+        y = apex[1] + r * d * np.sqrt(3) / 2
+        for c in range(cnt):
+            x = apex[0] + (c - (cnt - 1) / 2) * d
+            spots.append((x, y))
+    spots = np.array(spots)
+    # Spot 0 is the apex (the 1), spot 4 the centre (the 9).
+    others = [2, 3, 4, 5, 6, 7, 8]
+    if shuffle:
+        rng = rng or np.random.default_rng()
+        others = list(rng.permutation(others))
+    order = {0: 1, 4: 9}
+    rest = [k for k in range(9) if k not in order]
+    for k, b in zip(rest, others):
+        order[k] = int(b)
+    out = np.zeros((10, 2))
+    out[0] = table.head_spot
+    for k, b in order.items():
+        out[b] = spots[k]
+    return out
+
+
+def random_actions(n: int, rng: np.random.Generator) -> np.ndarray:
+    """[n, 5] the benchmark's random shots: phi uniform, V0 in [0.5, 6] m/s, theta 0, a and b
+    uniform in +-0.25."""
+    return np.stack(
+        [
+            rng.uniform(0.5, 6, n),
+            rng.uniform(0, 360, n),
+            np.zeros(n),
+            rng.uniform(-0.25, 0.25, n),
+            rng.uniform(-0.25, 0.25, n),
+        ],
+        1,
+    )

@@ -1,0 +1,191 @@
+"""The paper's run-out protocol (§IV, Fig. 6): a random break, then the agent shoots until it
+misses or fouls. Records how many balls it pocketed in a row and whether it ran out.
+
+Protocol details the paper leaves open, fixed here:
+- the break: the cue ball at a uniform spot behind the head string (one ball from the rails),
+  V0 uniform in [6.5, 8] m/s at the 1-ball's centre plus a N(0, 0.5 deg) aim error;
+- whatever the break does, the agent plays next: balls pocketed on it stay down, a 9 that
+  drops is spotted, a scratched cue ball is in hand (the agent places it);
+- a shot continues the run when it is a legal pot (rules.judge); the run ends on a miss or a
+  foul; a run-out is a game the agent ends by legally pocketing the 9 (an early 9 counts);
+- ``consecutive_hist[k]`` counts games in which the agent pocketed k object balls before its
+  run ended (run-outs in bin 9, whatever the break dropped).
+Each game draws from its own generator seeded by (seed, game), so a run is reproducible and a
+game's result does not depend on which other games were played.
+"""
+
+from __future__ import annotations
+
+import time
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from ninepool_ti.errors import InputError
+from ninepool_ti.game import rules
+from ninepool_ti.game.state import apply_verdict, new_game, place_cue_ball, play_shot
+from ninepool_ti.physics.noise import noise_or_none
+from ninepool_ti.physics.params import DEFAULT
+from ninepool_ti.physics.table import Table, make_table
+
+
+@dataclass
+class GameResult:
+    game: int
+    pocketed: int  # object balls pocketed by the agent in its run
+    run_out: bool
+    shots: int
+    decision_s: list = field(default_factory=list)
+    records: list = field(default_factory=list)  # ShotRecords (break first) when kept
+
+
+def wilson(k: int, n: int, z: float = 1.96):
+    """Wilson score interval for a binomial proportion k/n."""
+    if n == 0:
+        return [0.0, 1.0]
+    p = k / n
+    d = 1 + z * z / n
+    c = (p + z * z / (2 * n)) / d
+    h = z * np.sqrt(p * (1 - p) / n + z * z / (4 * n * n)) / d
+    return [max(0.0, c - h), min(1.0, c + h)]
+
+
+def random_break(rng: np.random.Generator, table: Table, keep=False):
+    """Rack, place the cue ball at random behind the head string and break hard.
+
+    Returns (state for the agent, ShotRecord of the break)."""
+    R = DEFAULT.ball.R
+    state = new_game(rng, table)
+    xy = np.array([rng.uniform(2 * R, table.w - 2 * R), rng.uniform(2 * R, table.head_string)])
+    state = place_cue_ball(state, xy, table)
+    d = state.balls[1] - xy
+    phi = np.degrees(np.arctan2(d[1], d[0])) + rng.normal(0.0, 0.5)
+    action = np.array([rng.uniform(6.5, 8.0), phi, 0.0, 0.0, 0.0])
+    after, rec = play_shot(state, action, table=table, trace=keep)
+    # The agent plays next whatever happened: re-apply the verdict with the turn kept.
+    v = rec.verdict
+    keep_turn = rules.Verdict(
+        legal=True,
+        continues=True,
+        spot_nine=bool(9 in _dropped(rec)),
+        ball_in_hand=not after.on_table[0] or v.ball_in_hand,
+    )
+    res = rec.results
+    nxt = apply_verdict(state, res.final_xy[0], res.on_table[0], keep_turn, table)
+    nxt.push_out_allowed = False
+    return nxt, rec
+
+
+def _dropped(rec) -> list:
+    return [b for b, _, _ in rec.results.pocketed(0)]
+
+
+def play_run(
+    agent,
+    game: int,
+    seed: int,
+    noise=None,
+    table: Table | None = None,
+    keep: bool = False,
+    max_shots: int = 40,
+    on_shot=None,
+) -> GameResult:
+    """One game of the protocol for ``agent`` (an Agent instance).
+
+    ``on_shot(state, decision, record)``, if given, sees every shot (self-play collects its
+    training tuples this way)."""
+    table = table or make_table("9ft")
+    rng = np.random.default_rng([seed, game])
+    state, brk = random_break(rng, table, keep)
+    noise_model = noise_or_none(noise)
+    out = GameResult(game, 0, False, 0, records=[brk] if keep else [])
+    shooter = state.shooter
+    for shot in range(max_shots):
+        if state.ball_on < 0:
+            break
+        if state.ball_in_hand or not state.on_table[0]:
+            state = place_cue_ball(state, agent.place(state, table, rng), table)
+        t = time.perf_counter()
+        dec = agent.decide(state, table, rng)
+        out.decision_s.append(time.perf_counter() - t)
+        try:
+            nxt, rec = play_shot(
+                state,
+                dec.action,
+                table=table,
+                noise=noise_model,
+                seed=_shot_seed(seed, game),
+                shot_index=shot,
+                trace=keep,
+            )
+        except InputError as e:
+            # The state and the action came from the simulator and an agent, not from the
+            # user: this is a bug of ours. Say how to replay it rather than blame the input.
+            raise RuntimeError(
+                f"internal error in game {game} of seed {seed}, shot {shot} "
+                f"({type(agent).__name__}): {e}; please report it with these numbers"
+            ) from e
+        rec.macro = dec.macro
+        if on_shot is not None:
+            on_shot(state, dec, rec)
+        out.shots += 1
+        if keep:
+            out.records.append(rec)
+        v = rec.verdict
+        if v.legal:
+            out.pocketed += sum(1 for b in _dropped(rec) if b > 0)
+        if v.game_over and v.winner == "shooter":
+            out.run_out = True
+            break
+        if not v.continues or nxt.shooter != shooter:
+            break
+        state = nxt
+    return out
+
+
+def _shot_seed(seed: int, game: int) -> int:
+    return (int(seed) * 1_000_003 + int(game)) % (2**63)
+
+
+def evaluate(
+    agent,
+    games: int = 200,
+    seed: int = 0,
+    noise=None,
+    table: Table | None = None,
+    progress: bool = True,
+    agent_name: str | None = None,
+) -> dict:
+    """Run the protocol for ``games`` games; returns the JSON-ready summary."""
+    table = table or make_table("9ft")
+    hist = np.zeros(10, int)
+    runs, shots, dts = 0, 0, []
+    it = range(games)
+    bar = None
+    if progress:
+        from tqdm import tqdm  # optional heavy dependency: loaded only for a progress bar
+
+        bar = tqdm(it, desc=f"eval {agent_name or agent.name}", unit="game", leave=False)
+        it = bar
+    for g in it:
+        r = play_run(agent, g, seed, noise, table)
+        runs += r.run_out
+        hist[9 if r.run_out else min(r.pocketed, 8)] += 1
+        shots += r.shots
+        dts += r.decision_s
+        if bar is not None:
+            bar.set_postfix(run_out=f"{runs / (g + 1):.2f}")
+    return {
+        "agent": agent_name or agent.name,
+        "games": games,
+        "noise": noise or "none",
+        "seed": seed,
+        "run_out_rate": runs / games if games else 0.0,
+        "run_out_ci95": wilson(runs, games),
+        "consecutive_hist": hist.tolist(),
+        "shots": shots,
+        "mean_decision_s": float(np.mean(dts)) if dts else 0.0,
+    }
+
+
+__all__ = ["evaluate", "play_run", "random_break", "wilson", "GameResult"]

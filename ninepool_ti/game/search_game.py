@@ -1,0 +1,147 @@
+"""Nine-ball as a ``search.MacroGame``: macros are Omega(s), micros (dpsi, V0, theta, a, b).
+
+One ``simulate`` (or ``simulate_batch``: rows of several macros) call is one
+``simulate_shots`` kernel launch for its K micros, one vectorised referee
+(``rules.rewards_batch``), then one batched ``macros_batch`` for the K next states (cached on
+them, so the planner's later ``macros(s')`` calls cost nothing). Rewards are the paper's: 1
+for a legal 9, 0 for another legal pot, -1 for a miss or a foul; a run ends (terminal) on
+anything but a legal pot.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from ninepool_ti.game import rules
+from ninepool_ti.game.omega.geometry import macros_batch
+from ninepool_ti.game.omega.macro import MacroSet
+from ninepool_ti.game.omega.sweep import with_sweeps
+from ninepool_ti.physics.action import SEARCH_MISCUE_MARGIN, inside_miscue
+from ninepool_ti.physics.noise import noise_or_none
+from ninepool_ti.physics.params import DEFAULT
+from ninepool_ti.physics.shots import simulate_shots
+from ninepool_ti.physics.table import Table, make_table
+from search import MicroSpace
+
+# Micro (dpsi deg, V0 m/s, theta deg, a, b): bounds and the search's exploration scales.
+MICRO_LOW = np.array([-3.0, 0.3, 0.0, -0.5, -0.5])
+MICRO_HIGH = np.array([3.0, 7.0, 20.0, 0.5, 0.5])
+MICRO_SIGMA = np.array([0.3, 1.0, 1.0, 0.2, 0.3])
+MICRO_NAMES = ("dpsi", "V0", "theta", "a", "b")
+
+
+@dataclass(eq=False)
+class NineState:
+    """A search state: the balls before a shot (the shooter's run goes on)."""
+
+    balls: np.ndarray  # [10, 2]
+    on_table: np.ndarray  # [10] bool
+    omega: list | MacroSet | None = field(default=None, repr=False)  # cached Omega(s)
+
+
+def micros_to_actions(macro, micros: np.ndarray, params=DEFAULT) -> np.ndarray:
+    """[K, 5] actions (V0, phi, theta, a, b) for a macro and micros [K, 5]; tip offsets are
+    pulled inside the miscue disc. ``macro`` may also be a sequence of K macros, one per row."""
+    m = np.asarray(micros, dtype=np.float64)
+    if isinstance(macro, (list, tuple)):
+        phi = np.array([a.phi for a in macro], dtype=np.float64)
+    else:
+        phi = macro.phi
+    act = np.empty_like(m)
+    act[:, 0] = m[:, 1]
+    act[:, 1] = (phi + m[:, 0]) % 360.0
+    act[:, 2] = m[:, 2]
+    act[:, 3:5] = inside_miscue(m[:, 3:5].copy(), params.miscue_radius, SEARCH_MISCUE_MARGIN)
+    return act
+
+
+class NineBall:
+    """The run-out game seen by the planner."""
+
+    def __init__(
+        self,
+        table: Table | None = None,
+        noise=None,
+        params=DEFAULT,
+        max_macros: int = 8,
+        noisy_trials: bool = False,
+        seed: int = 0,
+        sweep: bool = False,
+    ):
+        self.table = table or make_table("9ft")
+        self.noise = noise_or_none(noise)
+        self.params = params
+        self.max_macros = max_macros
+        # Imagine the search's own trials under the execution noise too (off: the paper).
+        self.noisy_trials = noisy_trials and self.noise is not None
+        self.seed = int(seed)
+        # At the root only: when Omega(s) holds nothing but safeties, add the pots a sweep of
+        # simulated cue directions finds (``omega.sweep``).
+        self.sweep = sweep
+        self.micro_space = MicroSpace(MICRO_LOW, MICRO_HIGH, MICRO_SIGMA)
+        self.shots_simulated = 0
+        self._calls = 0
+
+    def root(self, balls, on_table) -> NineState:
+        state = NineState(np.asarray(balls, float), np.asarray(on_table, bool))
+        if self.sweep:
+            omega = self.macros(state)
+            both, n = with_sweeps(omega, state.balls, state.on_table, self.table, self.params)
+            if n:
+                self.shots_simulated += n
+                state.omega = both[: max(self.max_macros, len(both) - len(omega) + 1)]
+        return state
+
+    def macros(self, state: NineState):
+        if state.omega is None:
+            state.omega = macros_batch(
+                state.balls[None], state.on_table[None], self.table, max_per_state=self.max_macros
+            )[0]
+        return state.omega
+
+    def _outcomes(self, state, macro, micros, noise_seed=None):
+        """Outcomes of K micros; ``macro`` is one macro or a list of K (one per row)."""
+        acts = micros_to_actions(macro, micros, self.params)
+        k = len(acts)
+        if noise_seed is not None and self.noise is not None:
+            acts = self.noise.apply(acts, seed=noise_seed, shot_index=np.arange(k))
+        bb = np.repeat(state.balls[None], k, 0)
+        oo = np.repeat(state.on_table[None], k, 0)
+        res = simulate_shots(
+            bb, oo, acts, table=self.table, params=self.params, validate_input=False
+        )
+        self.shots_simulated += k
+        rewards, continues = rules.rewards_batch(res, oo)
+        terminal = ~continues
+        nxt = [NineState(res.final_xy[i], res.on_table[i]) for i in range(k)]
+        live = np.nonzero(continues)[0]
+        if len(live):
+            # Lazy: the search reads most of these only through their difficulties.
+            om = macros_batch(
+                res.final_xy[live],
+                res.on_table[live],
+                self.table,
+                max_per_state=self.max_macros,
+                lazy=True,
+            )
+            for i, o in zip(live, om):
+                nxt[i].omega = o
+        return nxt, rewards, terminal
+
+    def simulate(self, state, macro, micros):
+        if self.noisy_trials:
+            self._calls += 1
+            return self._outcomes(state, macro, micros, noise_seed=self.seed * 7919 + self._calls)
+        return self._outcomes(state, macro, micros)
+
+    def simulate_batch(self, state, macros, micros):
+        """Rows with different macros in one kernel launch (``search.BatchMacroGame``)."""
+        return self.simulate(state, list(macros), micros)
+
+    def simulate_noisy(self, state, macro, micros, seed):
+        return self._outcomes(state, macro, micros, noise_seed=int(seed))
+
+    def simulate_noisy_batch(self, state, macros, micros, seed):
+        return self.simulate_noisy(state, list(macros), micros, seed)

@@ -1,0 +1,19 @@
+"""Files and pictures: shot files and result JSON, shot pictures, game animations, plots."""
+
+from ninepool_ti.io.animation import game_picture, render_game, write_animation
+from ninepool_ti.io.plots import plot_hist
+from ninepool_ti.io.render import shot_picture
+from ninepool_ti.io.shotfile import ShotBatch, load_shots, parse_shots, result_records, shot_summary
+
+__all__ = [
+    "ShotBatch",
+    "load_shots",
+    "parse_shots",
+    "shot_summary",
+    "result_records",
+    "shot_picture",
+    "render_game",
+    "game_picture",
+    "write_animation",
+    "plot_hist",
+]

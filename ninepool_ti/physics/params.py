@@ -1,0 +1,102 @@
+"""Physical parameters with cited defaults (SI units).
+
+Defaults follow the literature and match pooltool 0.6.0's defaults, so that our results can be
+compared with ``tests/data/pooltool_reference_shots.json`` (its ``physics`` block).
+"""
+
+from __future__ import annotations
+
+from dataclasses import asdict, dataclass, field, replace
+
+import numpy as np
+
+from ninepool_ti.errors import ConfigError
+from ninepool_ti.physics.kernels import layout as L
+
+BALL_BALL_MODELS = ("frictional_inelastic", "frictionless_elastic")
+CUSHION_MODELS = ("stronge_compliant", "han2005")
+
+
+@dataclass(frozen=True)
+class BallParams:
+    """Ball and cloth properties."""
+
+    m: float = 0.170097  # kg; WPA ball 5.5-6 oz
+    R: float = 0.028575  # m; WPA ball diameter 2.25 in
+    u_s: float = 0.2  # sliding friction ball-cloth (Marlow, "The Physics of Pocket Billiards")
+    u_r: float = 0.01  # rolling resistance: a rolling ball decelerates at u_r * g
+    u_sp: float = 0.0127  # spinning coefficient: z-spin decays at 5 u_sp g / (2 R) (pooltool)
+    e_b: float = 0.95  # ball-ball normal restitution (Alciatore TP A-5 range 0.92-0.98)
+    e_c: float = 0.85  # ball-cushion normal restitution
+    f_c: float = 0.2  # ball-cushion friction
+    g: float = 9.81  # m/s^2
+
+
+@dataclass(frozen=True)
+class CueParams:
+    """Cue stick (pooltool's default "Predator" cue)."""
+
+    M: float = 0.567  # kg, cue mass (Alciatore TP A-30)
+    end_mass: float = 0.0056699  # kg, effective end mass for squirt (Alciatore TP A-31)
+    squirt: bool = True  # deflect the launch direction by the squirt angle
+
+
+@dataclass(frozen=True)
+class PhysicsParams:
+    """Everything the event kernel needs besides the table geometry."""
+
+    ball: BallParams = field(default_factory=BallParams)
+    cue: CueParams = field(default_factory=CueParams)
+    # Ball-ball friction fit u_b = a + b exp(-c |v_rel|), Alciatore TP A-14.
+    throw_a: float = 9.951e-3
+    throw_b: float = 0.108
+    throw_c: float = 1.088
+    ball_ball: str = "frictional_inelastic"
+    cushion: str = "stronge_compliant"
+    # Stronge compliant impact: ratio of tangential to normal contact frequency, in (1, 2).
+    omega_ratio: float = 1.8
+    # Height of the cushion nose above the cloth (m); the contact point of every cushion model.
+    cushion_height: float = 0.036576
+    # Safety cap on events per shot; a shot that reaches it is flagged ``truncated``.
+    max_events: int = 4000
+    # A cue-tip offset with a^2 + b^2 above this square is a miscue (0.6 R is the usual limit).
+    miscue_radius: float = 0.6
+
+    def __post_init__(self):
+        if self.ball_ball not in BALL_BALL_MODELS:
+            raise ConfigError(f"ball_ball model must be one of {BALL_BALL_MODELS}")
+        if self.cushion not in CUSHION_MODELS:
+            raise ConfigError(f"cushion model must be one of {CUSHION_MODELS}")
+        if not 1.0 < self.omega_ratio < 2.0:
+            raise ConfigError("omega_ratio must lie in (1, 2)")
+        b = self.ball
+        if not (b.R > 0 and b.m > 0 and b.g > 0 and 0 < b.e_b <= 1 and 0 < b.e_c <= 1):
+            raise ConfigError("ball parameters must be positive and restitutions in (0, 1]")
+        if not b.R <= self.cushion_height < 2 * b.R:
+            raise ConfigError("cushion_height must lie in [R, 2R)")
+
+    def replace(self, **kw) -> "PhysicsParams":
+        return replace(self, **kw)
+
+    def to_dict(self) -> dict:
+        return asdict(self)
+
+    def pack(self) -> np.ndarray:
+        """The flat float64 vector the kernel reads (layout in physics/kernels/layout.py)."""
+        b, c = self.ball, self.cue
+        p = np.zeros(L.P_SIZE, dtype=np.float64)
+        p[L.P_R], p[L.P_M], p[L.P_G] = b.R, b.m, b.g
+        p[L.P_US], p[L.P_UR], p[L.P_USP] = b.u_s, b.u_r, b.u_sp
+        p[L.P_EB], p[L.P_EC], p[L.P_FC] = b.e_b, b.e_c, b.f_c
+        p[L.P_CUE_M], p[L.P_END_M], p[L.P_SQUIRT] = c.M, c.end_mass, float(c.squirt)
+        p[L.P_TA], p[L.P_TB], p[L.P_TC] = self.throw_a, self.throw_b, self.throw_c
+        p[L.P_BB_MODEL] = BALL_BALL_MODELS.index(self.ball_ball)
+        p[L.P_CU_MODEL] = CUSHION_MODELS.index(self.cushion)
+        p[L.P_OMEGA_RATIO] = self.omega_ratio
+        # Contact point of the cushion nose: sin(theta) = (h - R) / R (Han 2005, Eq. 1).
+        p[L.P_SIN_TC] = (self.cushion_height - b.R) / b.R
+        p[L.P_MAX_EVENTS] = self.max_events
+        return p
+
+
+DEFAULT = PhysicsParams()

@@ -1,0 +1,105 @@
+"""The one place that calls ``ti.init``.
+
+Rules (docs/physics.md, "Taichi"): ask for CUDA and fall back to the CPU; never ``ti.gpu``
+(its OpenGL probe segfaults on headless machines); f64 physics by default; offline cache on;
+fast_math off (on CUDA it makes f64 sqrt f32-precise).
+Environment: ``NINEPOOL_ARCH=cpu|cuda`` overrides the backend, ``NINEPOOL_FP=f32`` selects
+single precision for the whole process (benchmarks only), ``NINEPOOL_THREADS`` caps CPU
+threads and ``NINEPOOL_TI_CACHE`` moves the kernel cache.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import io
+import os
+import warnings
+
+# Before taichi is imported: no network version check, no OpenGL probe (it segfaults on
+# headless machines), no banner on stdout (stdout carries our JSON and tables).
+os.environ.setdefault("TI_SKIP_VERSION_CHECK", "ON")
+os.environ.setdefault("TI_ENABLE_OPENGL", "0")
+os.environ.setdefault("ENABLE_TAICHI_HEADER_PRINT", "False")
+
+import taichi as ti  # noqa: E402
+
+from ninepool_ti.errors import ConfigError  # noqa: E402
+from ninepool_ti.physics.kernels import layout  # noqa: E402
+
+_STATE = {"arch": None, "fp": None, "threads": None}
+
+
+def init(arch: str | None = None, fp: str | None = None, threads: int | None = None) -> str:
+    """Initialise Taichi once per process and return the arch actually in use ("cpu"/"cuda").
+
+    Later calls return the arch already chosen; asking for a different one then is an error,
+    because Taichi cannot be re-initialised safely while kernels are cached. (A later call
+    without arguments returns at once: every kernel call makes one.)
+    """
+    if _STATE["arch"] is not None and arch is None and fp is None and threads is None:
+        return _STATE["arch"]
+    want = (arch or os.environ.get("NINEPOOL_ARCH") or "auto").lower()
+    want_fp = (fp or os.environ.get("NINEPOOL_FP") or "f64").lower()
+    if want not in ("auto", "cpu", "cuda"):
+        raise ConfigError(f"arch must be cpu, cuda or auto, not {want!r} (NINEPOOL_ARCH)")
+    if want_fp not in ("f32", "f64"):
+        raise ConfigError(f"fp must be f32 or f64, not {want_fp!r} (NINEPOOL_FP)")
+    if _STATE["arch"] is not None:
+        if want not in ("auto", _STATE["arch"]) or want_fp != _STATE["fp"]:
+            raise ConfigError(
+                f"Taichi already runs on {_STATE['arch']}/{_STATE['fp']} in this process; "
+                f"cannot switch to {want}/{want_fp}"
+            )
+        return _STATE["arch"]
+    if threads is None and os.environ.get("NINEPOOL_THREADS"):
+        threads = int(os.environ["NINEPOOL_THREADS"])
+    kwargs = dict(
+        default_fp=ti.f64 if want_fp == "f64" else ti.f32,
+        default_ip=ti.i32,
+        offline_cache=True,
+        fast_math=False,
+        log_level=ti.ERROR,
+    )
+    if threads:
+        kwargs["cpu_max_num_threads"] = int(threads)
+    if os.environ.get("NINEPOOL_TI_CACHE"):
+        # A separate kernel cache (the benchmark's cold-compile measurement uses an empty one).
+        kwargs["offline_cache_file_path"] = os.environ["NINEPOOL_TI_CACHE"]
+    # ti.init prints a banner on stdout; keep stdout for our own output (JSON, tables).
+    with contextlib.redirect_stdout(io.StringIO()):
+        if want == "cpu":
+            ti.init(arch=ti.cpu, **kwargs)
+        else:
+            # Asking for cuda falls back to the CPU where there is no GPU.
+            ti.init(arch=ti.cuda, **kwargs)
+    got = ti.lang.impl.current_cfg().arch
+    name = "cuda" if got == ti.cuda else "cpu"
+    if want == "cuda" and name != "cuda":
+        # The user insisted on CUDA; say so rather than run silently on the CPU.
+        warnings.warn(
+            "NINEPOOL_ARCH=cuda requested but no CUDA device: running on the CPU", stacklevel=2
+        )
+    layout.set_precision(want_fp)
+    _STATE["arch"] = name
+    _STATE["fp"] = want_fp
+    _STATE["threads"] = int(ti.lang.impl.current_cfg().cpu_max_num_threads)
+    return name
+
+
+def serial_launch(n: int, now: dict, max_serial: int = 1) -> bool:
+    """Whether a kernel launch over ``n`` items (shots, states) runs serialised on the calling
+    thread: on the CPU, for up to ``max_serial`` items (1 for physics; the Omega kernel
+    passes its own), or for any number where Taichi has one thread. ``now`` is
+    ``current()``. Measured on 2 cores: a parallel CPU launch costs about 110 us more than a
+    serial one, and the Python that runs after it is slower too (the search's bookkeeping
+    took 2.4x as long after a parallel launch as after a serial one; docs/search.md). The
+    serial variant is a second compiled instance of the same kernel body, so results do not
+    depend on which ran (tests/test_determinism.py: a shot alone against the same shot in a
+    batch of 8192, and 1 thread against 2)."""
+    return now["arch"] == "cpu" and (n <= max_serial or now["threads"] == 1)
+
+
+def current() -> dict:
+    """The arch, precision and CPU thread count in use (``arch``, ``fp``, ``threads``), or
+    Nones before ``init``."""
+    return dict(_STATE)

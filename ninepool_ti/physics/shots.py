@@ -1,0 +1,257 @@
+"""The public batched shot API: ``simulate_shots`` (numpy in, numpy out, batch axis first).
+
+Conventions (the same as pooltool's): SI units; a shot is (V0, phi, theta, a, b) as
+``physics.action`` defines it. Ball index 0 is the cue ball, 1..9 the object balls.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from typing import Optional
+
+import numpy as np
+
+from ninepool_ti.errors import InputError
+from ninepool_ti.physics import runtime
+from ninepool_ti.physics.action import FIELDS, THETA_MAX, V0_MAX
+from ninepool_ti.physics.kernels import layout as L
+from ninepool_ti.physics.kernels.simulate import simulate_kernel
+from ninepool_ti.physics.noise import get_noise
+from ninepool_ti.physics.params import DEFAULT, PhysicsParams
+from ninepool_ti.physics.table import BALL_IDS, Table, make_table
+
+OVERLAP_TOL = 1e-9  # m: touching balls (a frozen rack) may overlap by rounding only
+DEFAULT_TRACE_LEN = 1024
+
+
+@dataclass
+class ShotResults:
+    """Arrays describing N simulated shots (batch axis first).
+
+    Motion states: 0 stationary, 1 spinning, 2 sliding, 3 rolling, 4 pocketed.
+    Pocket ids index ``table.POCKET_IDS`` (lb, rb, lc, rc, lt, rt); -1 means none.
+    """
+
+    final_xy: np.ndarray  # [N, 10, 2] f64 final centres (pocketed balls: where they dropped)
+    final_state: np.ndarray  # [N, 10] i8 final motion state (0 at rest or 4 pocketed)
+    on_table: np.ndarray  # [N, 10] bool still on the table at the end
+    pocket: np.ndarray  # [N, 10] i8 pocket a ball dropped into during this shot, or -1
+    pocket_time: np.ndarray  # [N, 10] f64 time it dropped (s), or -1
+    first_hit: np.ndarray  # [N] i8 first object ball the cue ball touched, or -1
+    first_hit_time: np.ndarray  # [N] f64 (s), or -1
+    cushion_hits: np.ndarray  # [N, 10] i32 cushion (nose or jaw) contacts per ball
+    rail_after_contact: np.ndarray  # [N, 10] i32 cushion contacts after the first cue-ball hit
+    n_events: np.ndarray  # [N] i32 events resolved (collisions, transitions, pockets)
+    n_ball_ball: np.ndarray  # [N] i32 ball-ball collisions
+    t_total: np.ndarray  # [N] f64 time of the last event (s)
+    truncated: np.ndarray  # [N] bool hit the max_events cap (should never happen)
+    actions: Optional[np.ndarray] = None  # [N, 5] the actions simulated (after any noise)
+    trace: Optional["Trace"] = None
+    table: Optional[Table] = field(default=None, repr=False)
+    params: Optional[PhysicsParams] = field(default=None, repr=False)
+
+    def __len__(self):
+        return self.final_xy.shape[0]
+
+    @property
+    def object_balls_to_rail(self) -> np.ndarray:
+        """[N] number of distinct object balls that touched a cushion."""
+        return (self.cushion_hits[:, 1:] > 0).sum(axis=1)
+
+    @property
+    def any_rail_after_contact(self) -> np.ndarray:
+        """[N] some ball touched a cushion after the cue ball's first contact."""
+        return (self.rail_after_contact > 0).any(axis=1)
+
+    def pocketed(self, n: int) -> list:
+        """Balls pocketed in shot n, in time order: [(ball index, pocket index, time)]."""
+        idx = np.nonzero(self.pocket[n] >= 0)[0]
+        out = [(int(b), int(self.pocket[n, b]), float(self.pocket_time[n, b])) for b in idx]
+        return sorted(out, key=lambda x: (x[2], x[0]))
+
+
+@dataclass
+class Trace:
+    """Ball states right after every event: the exact piecewise-polynomial paths.
+
+    Between events k and k+1 each ball follows the analytic law of its motion state from
+    ``states[n, k]`` (see ``trajectory.sample``).
+    """
+
+    times: np.ndarray  # [N, M] f64 event times (s)
+    states: np.ndarray  # [N, M, 10, 8] x, y, vx, vy, wx, wy, wz, motion state
+    events: np.ndarray  # [N, M, 3] i32 event kind, ball, other ball / -1 (physics/layout.py)
+    length: np.ndarray  # [N] i32 events recorded (capped at M; see ``overflow``)
+    overflow: np.ndarray  # [N] bool more events than M happened
+
+
+def validate(
+    balls: np.ndarray,
+    on_table: np.ndarray,
+    actions: np.ndarray,
+    table: Table,
+    params: PhysicsParams,
+    ids=None,
+):
+    """Raise InputError naming the shot and field for anything that cannot be simulated."""
+    n = balls.shape[0]
+    ids = list(range(n)) if ids is None else ids
+    R = params.ball.R
+    bad = ~np.isfinite(actions)
+    if bad.any():
+        s, k = np.argwhere(bad)[0]
+        raise InputError("must be a finite number", ids[s], f"action.{FIELDS[k]}")
+    finite = np.isfinite(balls).all(-1) | ~on_table
+    if not finite.all():
+        s, b = np.argwhere(~finite)[0]
+        raise InputError("position must be finite", ids[s], f"balls.{BALL_IDS[b]}")
+    checks = [
+        (actions[:, 0] <= 0, "V0", "cue speed must be > 0 m/s"),
+        (actions[:, 0] > V0_MAX, "V0", f"cue speed must be at most {V0_MAX} m/s"),
+        (
+            (actions[:, 2] < 0) | (actions[:, 2] >= THETA_MAX),
+            "theta",
+            f"elevation must lie in [0, {THETA_MAX:g})",
+        ),
+        (
+            actions[:, 3] ** 2 + actions[:, 4] ** 2 > params.miscue_radius**2,
+            "a",
+            f"miscue: a^2 + b^2 must not exceed {params.miscue_radius**2:.2f}",
+        ),
+        (~on_table[:, 0], "balls.cue", "the cue ball must be on the table"),
+    ]
+    for mask, fld, msg in checks:
+        if mask.any():
+            s = int(np.argmax(mask))
+            raise InputError(msg, ids[s], fld if "." in fld else f"action.{fld}")
+    ok = table.on_cloth(balls, R) | ~on_table
+    if not ok.all():
+        s, b = np.argwhere(~ok)[0]
+        raise InputError(
+            "ball is off the cloth, inside a cushion or over a pocket",
+            ids[s],
+            f"balls.{BALL_IDS[b]}",
+        )
+    iu = np.triu_indices(L.NB, 1)
+    diff = balls[:, iu[0]] - balls[:, iu[1]]
+    d2 = np.einsum("npk,npk->np", diff, diff)
+    both = on_table[:, iu[0]] & on_table[:, iu[1]]
+    over = (d2 < (2 * R - OVERLAP_TOL) ** 2) & both
+    if over.any():
+        s, p = np.argwhere(over)[0]
+        i, j = iu[0][p], iu[1][p]
+        raise InputError(
+            f"balls {BALL_IDS[i]} and {BALL_IDS[j]} overlap", ids[s], f"balls.{BALL_IDS[j]}"
+        )
+
+
+def simulate_shots(
+    balls,
+    on_table,
+    actions,
+    *,
+    noise=None,
+    seed: int = 0,
+    params: Optional[PhysicsParams] = None,
+    table: Optional[Table] = None,
+    trace: bool = False,
+    trace_len: int = DEFAULT_TRACE_LEN,
+    shot_index=None,
+    validate_input: bool = True,
+    ids=None,
+) -> ShotResults:
+    """Simulate N shots in one kernel launch.
+
+    balls     float64 [N, 10, 2] ball centres (m); rows of balls off the table are ignored.
+    on_table  bool [N, 10].
+    actions   float64 [N, 5] (V0 m/s, phi deg, theta deg, a, b).
+    noise     None, a model name ("fastfiz") or a ``noise.NoiseModel``: perturbs the actions,
+              reproducibly from (seed, shot_index[n]) whatever N.
+    shot_index  int [N] per-shot counters for the noise (default 0..N-1).
+    trace     also return each ball's path (``ShotResults.trace``).
+    Results of a shot do not depend on N, the thread count or run order.
+    """
+    params = params or DEFAULT
+    table = table or make_table("9ft")
+    balls = np.ascontiguousarray(balls, dtype=np.float64)
+    actions = np.ascontiguousarray(actions, dtype=np.float64)
+    on_table = np.asarray(on_table, dtype=bool)
+    if balls.ndim != 3 or balls.shape[1:] != (L.NB, 2):
+        raise InputError(f"balls must have shape [N, 10, 2], got {balls.shape}", field="balls")
+    n = balls.shape[0]
+    if on_table.shape != (n, L.NB):
+        raise InputError(f"on_table must have shape [{n}, 10], got {on_table.shape}")
+    if actions.shape != (n, 5):
+        raise InputError(f"actions must have shape [{n}, 5], got {actions.shape}", field="action")
+    if validate_input:
+        validate(balls, on_table, actions, table, params, ids)
+    if noise is not None:
+        model = get_noise(noise)
+        idx = np.arange(n) if shot_index is None else np.asarray(shot_index, dtype=np.int64)
+        actions = model.apply(actions, seed=seed, shot_index=idx, params=params)
+    runtime.init()
+    now = runtime.current()
+    fp = np.float64 if now["fp"] == "f64" else np.float32
+    n_alloc = max(n, 1)
+    m = max(int(trace_len), 1) if trace else 1
+    tn = n_alloc if trace else 1
+    bs = np.zeros((n_alloc, L.NB, 8), fp)
+    bi = np.zeros((n_alloc, L.NB, 4), np.int32)
+    bt = np.zeros((n_alloc, L.NB, 2), fp)
+    pt = np.zeros((n_alloc, L.NPAIRS), fp)
+    o_i = np.zeros((n_alloc, L.NB, 4), np.int32)
+    o_s = np.zeros((n_alloc, L.S_SIZE), np.int32)
+    o_f = np.zeros((n_alloc, L.F_SIZE), fp)
+    tr_t = np.zeros((tn, m), fp)
+    tr_s = np.zeros((tn, m, L.NB, 8), fp)
+    tr_e = np.zeros((tn, m, 3), np.int32)
+    # The parameters (layout.P_*), then the table (layout.E_*); built once per (table, params).
+    env = table.kernel_env(params.pack, key=("physics", params)).astype(fp, copy=False)
+    if n > 0:
+        inp = np.concatenate([balls.reshape(n, 2 * L.NB), on_table, actions], axis=1).astype(fp)
+        simulate_kernel(
+            inp,
+            env,
+            bs,
+            bi,
+            bt,
+            pt,
+            o_i,
+            o_s,
+            o_f,
+            tr_t,
+            tr_s,
+            tr_e,
+            int(trace),
+            runtime.serial_launch(n, now),
+        )
+    s = slice(0, n)
+    tr = None
+    if trace:
+        tr = Trace(
+            times=tr_t[s].astype(np.float64),
+            states=tr_s[s].astype(np.float64),
+            events=tr_e[s],
+            length=np.minimum(o_s[s, L.S_TRACED], m),
+            overflow=o_s[s, L.S_TRACED] > m,
+        )
+    state = o_i[s, :, 0].astype(np.int8)
+    return ShotResults(
+        final_xy=bs[s, :, :2].astype(np.float64),
+        final_state=state,
+        on_table=state != L.POCKETED,
+        pocket=o_i[s, :, 1].astype(np.int8),
+        pocket_time=o_f[s, : L.NB].astype(np.float64),
+        first_hit=o_s[s, 1].astype(np.int8),
+        first_hit_time=o_f[s, L.F_FIRST_HIT].astype(np.float64),
+        cushion_hits=o_i[s, :, 2],
+        rail_after_contact=o_i[s, :, 3],
+        n_events=o_s[s, 0],
+        n_ball_ball=o_s[s, 3],
+        t_total=o_f[s, L.F_TOTAL].astype(np.float64),
+        truncated=o_s[s, 2].astype(bool),
+        actions=actions,
+        trace=tr,
+        table=table,
+        params=params,
+    )

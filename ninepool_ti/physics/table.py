@@ -1,0 +1,189 @@
+"""Table geometry (numpy): cushion segments, pocket jaws, pockets, spots and the kitchen.
+
+Frame (DESIGN §2, the same as pooltool): origin at the corner of the playing surface at the
+cushion-nose lines, x across the table (0..w), y along it (0..l); the break is played from
+behind the head string y = l/4 and the rack's apex sits on the foot spot (w/2, 3l/4).
+Pocket ids: lb (0,0), rb (w,0), lc (0,l/2), rc (w,l/2), lt (0,l), rt (w,l).
+
+The 9-ft geometry is pooltool 0.6.0's default table, read from ``data/table_9ft.json`` (copied
+from the reference shots so that both simulators see the same cushions). Other sizes keep the
+same pocket cuts: each point is re-anchored to its corner or side pocket.
+"""
+
+from __future__ import annotations
+
+import json
+from dataclasses import dataclass
+from importlib import resources
+
+import numpy as np
+
+from ninepool_ti.errors import InputError
+
+POCKET_IDS = ("lb", "rb", "lc", "rc", "lt", "rt")
+BALL_IDS = ("cue", "1", "2", "3", "4", "5", "6", "7", "8", "9")
+# Playing-surface sizes (m) between cushion noses: WPA 9-ft 100 x 50 in, 7-ft (bar box) 78 x 39 in.
+SIZES = {"9ft": (1.27, 2.54), "7ft": (0.9906, 1.9812)}
+
+
+@dataclass(frozen=True)
+class Table:
+    """Geometry arrays the kernel reads; all in metres."""
+
+    name: str
+    w: float
+    l: float
+    linear: np.ndarray  # [n_linear, 4] segment end points (x1, y1, x2, y2) of cushion noses
+    linear_ids: tuple  # pooltool segment ids, for reference
+    jaws: np.ndarray  # [n_jaws, 3] circular jaw arcs (cx, cy, radius)
+    jaw_ids: tuple
+    pockets: np.ndarray  # [6, 3] pocket circles (cx, cy, radius) in POCKET_IDS order
+    cushion_height: float
+    cushion_width: float
+
+    @property
+    def head_string(self) -> float:
+        return self.l / 4.0
+
+    @property
+    def foot_spot(self) -> np.ndarray:
+        return np.array([self.w / 2.0, 3.0 * self.l / 4.0])
+
+    @property
+    def head_spot(self) -> np.ndarray:
+        return np.array([self.w / 2.0, self.l / 4.0])
+
+    def kernel_arrays(self):
+        """Contiguous float64 copies for the kernel: (linear, jaws, pockets)."""
+        return (
+            np.ascontiguousarray(self.linear, dtype=np.float64),
+            np.ascontiguousarray(self.jaws, dtype=np.float64),
+            np.ascontiguousarray(self.pockets, dtype=np.float64),
+        )
+
+    def kernel_env(self, head, key=None) -> np.ndarray:
+        """A kernel's flat ``env`` vector: ``head`` (its constants: a vector, or a callable
+        making one), the number of noses and of jaws, then the noses (x1, y1, x2, y2), jaws
+        (x, y, r) and pockets (x, y, r). Built once per ``key`` (default: ``tuple(head)``;
+        a callable ``head`` needs one) and kept on the table, which is frozen; do not write
+        into the result."""
+        if key is None and callable(head):
+            raise TypeError("kernel_env needs a key when head is a callable")
+        cache = self.__dict__.setdefault("_kernel_env", {})
+        key = tuple(head) if key is None else key
+        env = cache.get(key)
+        if env is None:
+            lin, jaw, pk = self.kernel_arrays()
+            values = head() if callable(head) else head
+            env = cache[key] = np.concatenate(
+                [
+                    np.asarray(values, np.float64),
+                    [len(lin), len(jaw)],
+                    lin.ravel(),
+                    jaw.ravel(),
+                    pk.ravel(),
+                ]
+            )
+        return env
+
+    # ----- placement checks -------------------------------------------------------------
+    def clearance(self, xy: np.ndarray) -> np.ndarray:
+        """Distance from ball centres ``xy`` [..., 2] to the nearest cushion nose or jaw (m)."""
+        xy = np.asarray(xy, dtype=np.float64)
+        p1, p2 = self.linear[:, :2], self.linear[:, 2:]
+        d = p2 - p1
+        rel = xy[..., None, :] - p1
+        s = np.clip((rel * d).sum(-1) / (d * d).sum(-1), 0.0, 1.0)
+        near = p1 + s[..., None] * d
+        dl = np.linalg.norm(xy[..., None, :] - near, axis=-1).min(-1)
+        dj = (np.linalg.norm(xy[..., None, :] - self.jaws[:, :2], axis=-1) - self.jaws[:, 2]).min(
+            -1
+        )
+        return np.minimum(dl, dj)
+
+    def in_pocket(self, xy: np.ndarray) -> np.ndarray:
+        """True where a ball centre lies inside a pocket circle (it would drop at once)."""
+        xy = np.asarray(xy, dtype=np.float64)
+        dist = np.linalg.norm(xy[..., None, :] - self.pockets[:, :2], axis=-1)
+        return (dist < self.pockets[:, 2]).any(-1)
+
+    def on_cloth(self, xy: np.ndarray, R: float, tol: float = 1e-9) -> np.ndarray:
+        """True where a ball of radius R can rest with its centre at ``xy`` [..., 2].
+
+        Inside the nose rectangle shrunk by R is always fine; nearer the noses (or in a pocket
+        mouth beyond them) a ball must clear every cushion and jaw and stay out of the pockets.
+        """
+        xy = np.asarray(xy, dtype=np.float64)
+        x, y = xy[..., 0], xy[..., 1]
+        out = (x >= R - tol) & (x <= self.w - R + tol) & (y >= R - tol) & (y <= self.l - R + tol)
+        edge = ~out
+        if edge.any():
+            # Only the few balls near a nose need the exact test.
+            p = xy[edge]
+            inside_rect = (p[:, 0] > 0) & (p[:, 0] < self.w) & (p[:, 1] > 0) & (p[:, 1] < self.l)
+            # Beyond the nose lines only the pocket mouths are cloth: near a pocket centre.
+            dpk = np.linalg.norm(p[:, None, :] - self.pockets[:, :2], axis=-1)
+            mouth = (dpk < self.pockets[:, 2] + 2.0 * R).any(-1)
+            clear = self.clearance(p) >= R - tol
+            out[edge] = clear & (inside_rect | mouth) & ~self.in_pocket(p)
+        return out
+
+
+def _load_9ft() -> dict:
+    with resources.files("ninepool_ti.physics").joinpath("data/table_9ft.json").open() as f:
+        return json.load(f)
+
+
+def _anchor(p, w, l):
+    """The corner or side-pocket anchor nearest to point p on a table (w, l)."""
+    ax = 0.0 if p[0] < w / 2 else w
+    cands = [(ax, 0.0), (ax, l / 2), (ax, l)]
+    return min(cands, key=lambda c: (p[0] - c[0]) ** 2 + (p[1] - c[1]) ** 2)
+
+
+def make_table(name: str = "9ft") -> Table:
+    """A preset table: "9ft" (pooltool's default, exactly) or "7ft" (same pocket cuts)."""
+    if name not in SIZES:
+        raise InputError(f"unknown table {name!r}; choose one of {sorted(SIZES)}", field="table")
+    raw = _load_9ft()
+    w0, l0 = raw["w"], raw["l"]
+    w, l = SIZES[name]
+
+    def move(p):
+        ax, ay = _anchor(p, w0, l0)
+        bx = 0.0 if ax == 0.0 else w
+        by = {0.0: 0.0, l0 / 2: l / 2, l0: l}[ay]
+        return (p[0] - ax + bx, p[1] - ay + by)
+
+    lin_ids = tuple(sorted(raw["linear"], key=int))
+    linear = []
+    for k in lin_ids:
+        (a, b) = raw["linear"][k]
+        if name == "9ft":
+            linear.append((*a, *b))
+            continue
+        # Rails run between two anchors: move each end with its own anchor.
+        linear.append((*move(a), *move(b)))
+    jaw_ids = tuple(sorted(raw["jaws"], key=lambda s: int(s[:-1])))
+    jaws = []
+    for k in jaw_ids:
+        c = raw["jaws"][k]["center"]
+        c = c if name == "9ft" else move(c)
+        jaws.append((*c, raw["jaws"][k]["radius"]))
+    pockets = []
+    for k in POCKET_IDS:
+        c = raw["pockets"][k]["center"]
+        c = c if name == "9ft" else move(c)
+        pockets.append((*c, raw["pockets"][k]["radius"]))
+    return Table(
+        name=name,
+        w=w,
+        l=l,
+        linear=np.array(linear, dtype=np.float64),
+        linear_ids=lin_ids,
+        jaws=np.array(jaws, dtype=np.float64),
+        jaw_ids=jaw_ids,
+        pockets=np.array(pockets, dtype=np.float64),
+        cushion_height=raw["cushion_height"],
+        cushion_width=raw["cushion_width"],
+    )

@@ -1,0 +1,76 @@
+"""The run-out protocol: reproducible, well-formed, and it tells agents apart."""
+
+import json
+
+import numpy as np
+import pytest
+
+from ninepool_ti.agents import get_agent, names
+from ninepool_ti.cli import main
+from ninepool_ti.game.runout import evaluate, wilson
+
+
+def test_wilson_interval():
+    lo, hi = wilson(40, 100)
+    assert lo == pytest.approx(0.3094, abs=1e-3) and hi == pytest.approx(0.4980, abs=1e-3)
+    assert wilson(0, 10)[0] == 0.0 and wilson(10, 10)[1] == 1.0
+
+
+def test_registry():
+    assert {"random", "greedy"} <= set(names())
+    from ninepool_ti import ConfigError
+
+    with pytest.raises(ConfigError):
+        get_agent("nobody")
+
+
+def test_same_seed_same_games_and_greedy_beats_random():
+    g1 = evaluate(get_agent("greedy"), games=6, seed=4, progress=False)
+    g2 = evaluate(get_agent("greedy"), games=6, seed=4, progress=False)
+    assert {k: v for k, v in g1.items() if k != "mean_decision_s"} == {
+        k: v for k, v in g2.items() if k != "mean_decision_s"
+    }
+    assert sum(g1["consecutive_hist"]) == 6
+    r = evaluate(get_agent("random"), games=6, seed=4, progress=False)
+    mean = lambda s: np.dot(np.arange(10), s["consecutive_hist"]) / 6  # noqa: E731
+    assert mean(g1) > mean(r) + 2
+    assert g1["run_out_rate"] >= 0.5
+
+
+def test_eval_cli_writes_json_and_png(tmp_path):
+    out = tmp_path / "ev.json"
+    code = main(
+        ["eval", "--agent", "random", "--games", "3", "--seed", "1", "--json", str(out), "--quiet"]
+    )
+    assert code == 0
+    d = json.loads(out.read_text())
+    assert set(d) == {
+        "agent",
+        "games",
+        "noise",
+        "seed",
+        "run_out_rate",
+        "run_out_ci95",
+        "consecutive_hist",
+        "shots",
+        "mean_decision_s",
+    }
+    assert (tmp_path / "ev.png").stat().st_size > 1000
+    assert main(["eval", "--agent", "nobody", "--games", "1", "--quiet"]) == 2
+
+
+def test_a_simulator_state_that_fails_validation_is_reported_as_our_bug(monkeypatch):
+    import ninepool_ti.game.runout as E
+    from ninepool_ti.agents import get_agent
+    from ninepool_ti.errors import InputError
+
+    real = E.play_shot
+
+    def broken(*a, **kw):
+        if "shot_index" not in kw:  # the break
+            return real(*a, **kw)
+        raise InputError("ball is off the cloth", 0, "balls.cue")
+
+    monkeypatch.setattr(E, "play_shot", broken)
+    with pytest.raises(RuntimeError, match=r"internal error in game 3 of seed 5, shot 0"):
+        E.play_run(get_agent("greedy"), 3, 5)

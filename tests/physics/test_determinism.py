@@ -1,0 +1,97 @@
+"""A shot's result is bit-identical alone or in a batch, on 1 or 2 threads, run after run."""
+
+import json
+import subprocess
+import sys
+
+import numpy as np
+
+from ninepool_ti import simulate_shots
+
+FIELDS = ("final_xy", "pocket", "pocket_time", "first_hit", "n_events", "t_total", "cushion_hits")
+
+
+def _same(a, b, rows_a=slice(None), rows_b=slice(None)):
+    for f in FIELDS:
+        x, y = getattr(a, f)[rows_a], getattr(b, f)[rows_b]
+        assert np.array_equal(x, y), f
+
+
+def test_alone_equals_in_a_batch_of_8192(random_batch, breaks_batch):
+    balls, on, act = random_batch
+    big_b = np.concatenate([np.tile(balls, (3, 1, 1)), breaks_batch[0]])[:8192]
+    big_o = np.concatenate([np.tile(on, (3, 1)), breaks_batch[1]])[:8192]
+    big_a = np.concatenate([np.tile(act, (3, 1)), breaks_batch[2]])[:8192]
+    big = simulate_shots(big_b, big_o, big_a)
+    for k in (0, 17, 2047, 6200, 8191):
+        alone = simulate_shots(big_b[k : k + 1], big_o[k : k + 1], big_a[k : k + 1])
+        _same(alone, big, slice(0, 1), slice(k, k + 1))
+    again = simulate_shots(big_b, big_o, big_a)
+    _same(big, again)
+
+
+_CHILD = r"""
+import os, sys, json, numpy as np
+from ninepool_ti import simulate_shots
+d = np.load(sys.argv[1])
+r = simulate_shots(d["b"], d["o"], d["a"])
+np.savez(sys.argv[2], xy=r.final_xy, t=r.t_total, ev=r.n_events, p=r.pocket)
+"""
+
+
+def test_one_thread_equals_two_threads(tmp_path, breaks_batch):
+    balls, on, act = breaks_batch
+    src = tmp_path / "in.npz"
+    np.savez(src, b=balls[:256], o=on[:256], a=act[:256])
+    script = tmp_path / "child.py"
+    script.write_text(_CHILD)
+    outs = []
+    for threads in ("1", "2"):
+        out = tmp_path / f"out{threads}.npz"
+        env = {"NINEPOOL_THREADS": threads, "NINEPOOL_ARCH": "cpu"}
+        import os
+
+        subprocess.run(
+            [sys.executable, str(script), str(src), str(out)],
+            check=True,
+            env={**os.environ, **env},
+            capture_output=True,
+        )
+        outs.append(np.load(out))
+    for k in ("xy", "t", "ev", "p"):
+        assert np.array_equal(outs[0][k], outs[1][k]), k
+    here = simulate_shots(balls[:256], on[:256], act[:256])
+    assert np.array_equal(here.final_xy, outs[0]["xy"])
+    json.dumps(int(outs[0]["ev"].sum()))
+
+
+def test_which_launches_run_serialised():
+    # A single shot, or any batch in a one-thread process, runs on the calling thread; a
+    # batch on several threads, and anything on CUDA, runs in parallel.
+    from ninepool_ti.physics.runtime import serial_launch
+
+    cpu2 = {"arch": "cpu", "fp": "f64", "threads": 2}
+    assert serial_launch(1, cpu2) and not serial_launch(2, cpu2)
+    assert serial_launch(64, dict(cpu2, threads=1))
+    assert not serial_launch(1, dict(cpu2, arch="cuda"))
+    assert serial_launch(12, cpu2, max_serial=12) and not serial_launch(13, cpu2, max_serial=12)
+
+
+def test_simulate_shots_launches_the_instance_serial_launch_picks(monkeypatch, random_batch):
+    import ninepool_ti.physics.shots as kernel_module
+    from ninepool_ti.physics import runtime
+    from ninepool_ti.physics.runtime import serial_launch
+
+    seen = []
+    real = kernel_module.simulate_kernel
+
+    def spy(*args):
+        seen.append(args[-1])
+        return real(*args)
+
+    monkeypatch.setattr(kernel_module, "simulate_kernel", spy)
+    balls, on, act = random_batch
+    for n in (1, 2, 64):
+        simulate_shots(balls[:n], on[:n], act[:n])
+    assert seen == [serial_launch(n, runtime.current()) for n in (1, 2, 64)]
+    assert seen[0] is True

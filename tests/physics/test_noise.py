@@ -1,0 +1,32 @@
+import numpy as np
+
+from ninepool_ti.physics.noise import FASTFIZ, get_noise, normals
+
+
+def test_noise_is_a_function_of_seed_and_shot_index_only():
+    idx = np.arange(1000)
+    a = normals(7, idx, 5)
+    b = normals(7, idx[500:501], 5)
+    assert np.array_equal(a[500], b[0])
+    assert not np.array_equal(normals(8, idx, 5), a)
+
+
+def test_normals_have_unit_variance_and_no_correlation():
+    z = normals(3, np.arange(200_000), 5)
+    assert abs(z.mean()) < 0.01
+    assert np.allclose(z.std(0), 1, atol=0.01)
+    c = np.corrcoef(z.T)
+    assert np.abs(c - np.eye(5)).max() < 0.01
+
+
+def test_fastfiz_sigmas_and_clipping():
+    act = np.tile([2.0, 90.0, 0.0, 0.0, 0.58], (50_000, 1))
+    out = FASTFIZ.apply(act, seed=1)
+    assert np.std(out[:, 1]) == np.float64(np.std(out[:, 1]))
+    assert abs(np.std(out[:, 1]) - 0.125) < 0.003
+    assert abs(np.std(out[:, 0]) - 0.075) < 0.002
+    assert (out[:, 2] >= 0).all()
+    # Strictly valid for simulate_shots' miscue check (a^2 + b^2 <= 0.36), not just close.
+    assert (out[:, 3] ** 2 + out[:, 4] ** 2 <= 0.36).all()
+    half = get_noise("fastfiz*0.5").apply(act, seed=1)
+    assert abs(np.std(half[:, 1]) - 0.0625) < 0.002
