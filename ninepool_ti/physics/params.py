@@ -15,6 +15,9 @@ from ninepool_ti.physics.kernels import layout as L
 
 BALL_BALL_MODELS = ("frictional_inelastic", "frictionless_elastic")
 CUSHION_MODELS = ("stronge_compliant", "han2005")
+# Where a ball meets a cushion nose and the contact normal there (docs/physics.md, "Cushion
+# contact geometry"): pooltool 0.6.0's, or the true contact of the sphere with the nose edge.
+CUSHION_GEOMETRIES = ("pooltool", "exact")
 
 
 @dataclass(frozen=True)
@@ -57,6 +60,8 @@ class PhysicsParams:
     omega_ratio: float = 1.8
     # Height of the cushion nose above the cloth (m); the contact point of every cushion model.
     cushion_height: float = 0.036576
+    # Contact geometry of rails and jaws, the same for detection and response (CUSHION_GEOMETRIES).
+    cushion_geometry: str = "pooltool"
     # Safety cap on events per shot; a shot that reaches it is flagged ``truncated``.
     max_events: int = 4000
     # A cue-tip offset with a^2 + b^2 above this square is a miscue (0.6 R is the usual limit).
@@ -67,6 +72,8 @@ class PhysicsParams:
             raise ConfigError(f"ball_ball model must be one of {BALL_BALL_MODELS}")
         if self.cushion not in CUSHION_MODELS:
             raise ConfigError(f"cushion model must be one of {CUSHION_MODELS}")
+        if self.cushion_geometry not in CUSHION_GEOMETRIES:
+            raise ConfigError(f"cushion_geometry must be one of {CUSHION_GEOMETRIES}")
         if not 1.0 < self.omega_ratio < 2.0:
             raise ConfigError("omega_ratio must lie in (1, 2)")
         b = self.ball
@@ -93,8 +100,15 @@ class PhysicsParams:
         p[L.P_BB_MODEL] = BALL_BALL_MODELS.index(self.ball_ball)
         p[L.P_CU_MODEL] = CUSHION_MODELS.index(self.cushion)
         p[L.P_OMEGA_RATIO] = self.omega_ratio
-        # Contact point of the cushion nose: sin(theta) = (h - R) / R (Han 2005, Eq. 1).
-        p[L.P_SIN_TC] = (self.cushion_height - b.R) / b.R
+        # Nose edges are at height h. pooltool 0.6.0 detects contact with the centre at R
+        # (horizontally) from a rail line, R + r from a jaw circle, and takes the normal from the
+        # rail line, or the jaw's centre, to the ball centre. "exact": the centre is at R from
+        # the edge in 3-D, so sqrt(R^2 - (h - R)^2) from it horizontally; the normal is radial.
+        dz = self.cushion_height - b.R
+        exact = self.cushion_geometry == "exact"
+        p[L.P_CU_DET] = float(np.sqrt(b.R**2 - dz**2)) if exact else b.R
+        p[L.P_CU_DZ] = dz
+        p[L.P_CU_JAW_C] = 0.0 if exact else 1.0
         p[L.P_MAX_EVENTS] = self.max_events
         return p
 

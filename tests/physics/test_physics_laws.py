@@ -1,5 +1,6 @@
 """Analytic laws of ball motion and impact that the simulator must reproduce."""
 
+from dataclasses import replace
 from pathlib import Path
 
 import numpy as np
@@ -150,6 +151,70 @@ def _energy(states):
         states[..., 4] ** 2 + states[..., 5] ** 2 + states[..., 6] ** 2
     )
     return (ke * on).sum(-1)
+
+
+# Cushion contact geometry (docs/physics.md). The nose is h - R above the ball's centre.
+H_DZ = DEFAULT.cushion_height - R
+
+
+def _rolling_into_cushion(start, aim_at, geometry):
+    """A natural-roll ball from ``start`` toward ``aim_at`` into a frictionless cushion: its
+    state just before the contact (rolling law) and just after it (the trace)."""
+    params = DEFAULT.replace(ball=replace(B, f_c=0.0), cushion_geometry=geometry)
+    d = np.subtract(aim_at, start)
+    d /= np.hypot(*d)
+    V0 = 0.8
+    res = simulate_one(
+        {"cue": start},
+        (V0, np.degrees(np.arctan2(d[1], d[0])), 0, 0, 0.4),
+        params=params,
+        trace=True,
+    )
+    tr = res.trace
+    assert tr.states[0, 0, 0, 7] == L.ROLLING
+    t, ev, after = tr.times[0, 1], tr.events[0, 1], tr.states[0, 1, 0]
+    v_in = (ball_speed(V0, 0.4) - B.u_r * B.g * t) * d
+    return ev, v_in, after, params
+
+
+@pytest.mark.parametrize("geometry", ["pooltool", "exact"])
+def test_rail_contact_is_detected_and_resolved_with_one_geometry(geometry):
+    # pooltool 0.6.0: contact with the centre at R from the nose line, normal from the line to
+    # the centre, so tan(theta) = (h - R) / R. exact: the centre is at R from the nose edge in
+    # 3-D, at sqrt(R^2 - (h - R)^2) horizontally, so sin(theta) = (h - R) / R.
+    ev, v_in, after, params = _rolling_into_cushion((0.3, 0.6), (0.0, 0.6), geometry)
+    assert ev[0] == L.EV_LINEAR_CUSHION
+    det = R if geometry == "pooltool" else np.sqrt(R * R - H_DZ * H_DZ)
+    assert after[0] == pytest.approx(det, abs=1e-12)
+    cos2 = R * R / (R * R + H_DZ * H_DZ) if geometry == "pooltool" else 1 - (H_DZ / R) ** 2
+    # Frictionless: the impulse is along the tilted normal, -(1 + e) v_n cos(theta) of it
+    # horizontal (the vertical part is dropped, the ball stays on the cloth); spin unchanged.
+    e = B.e_c
+    assert after[2] == pytest.approx(-v_in[0] * ((1 + e) * cos2 - 1), rel=1e-12)
+    assert after[3] == pytest.approx(0.0, abs=1e-12)
+    assert after[4:7] == pytest.approx([-v_in[1] / R, v_in[0] / R, 0.0], abs=1e-9)
+
+
+@pytest.mark.parametrize("geometry", ["pooltool", "exact"])
+def test_jaw_contact_is_detected_and_resolved_with_one_geometry(geometry):
+    # The jaw of the left side pocket's lower point (pooltool id 4t, a circle of radius r at
+    # height h). pooltool: contact at R + r from its centre, normal from the centre (at height
+    # h) to the ball's, tan(theta) = (h - R) / (R + r); exact: sin(theta) = (h - R) / R.
+    from ninepool_ti import make_table
+
+    table = make_table("9ft")
+    q = table.jaw_ids.index("4t")
+    jx, jy, r = table.jaws[q]
+    ev, v_in, after, params = _rolling_into_cushion((0.3, 1.40), (jx, jy), geometry)
+    assert (ev[0], ev[1]) == (L.EV_JAW, 0)
+    det = R if geometry == "pooltool" else np.sqrt(R * R - H_DZ * H_DZ)
+    assert np.hypot(after[0] - jx, after[1] - jy) == pytest.approx(det + r, abs=1e-12)
+    nh = (after[:2] - (jx, jy)) / np.hypot(after[0] - jx, after[1] - jy)
+    hz = R + r if geometry == "pooltool" else det
+    cos2 = hz * hz / (hz * hz + H_DZ * H_DZ)
+    vn = v_in @ nh
+    want = v_in - (1 + B.e_c) * vn * cos2 * nh
+    assert after[2:4] == pytest.approx(want, rel=1e-12, abs=1e-12)
 
 
 def test_kinetic_energy_never_increases_over_random_shots(random_batch):

@@ -68,6 +68,7 @@ def scan_ball(
     """Refresh ball i's cached transition, environment and pair times at time t. ``prm`` is
     the kernel's ``env`` vector: parameters, then the table (layout.E_*)."""
     R = prm[L.P_R]
+    Rc = prm[L.P_CU_DET]  # centre-to-nose-edge distance (horizontal) at a cushion contact
     st = bi[n, i, 0]
     bt[n, i, 0] = L.INF
     bt[n, i, 1] = L.INF
@@ -86,7 +87,8 @@ def scan_ball(
         vi = ti.Vector([bs[n, i, 2], bs[n, i, 3]])
         ai = accel(bs, bi, n, i, prm)
         best = L.INF
-        # Straight cushion noses: the distance to the nose line is a quadratic in time.
+        # Straight cushion noses: the distance to the nose line is a quadratic in time; contact
+        # when it is Rc (P_CU_DET), as for the jaws below (Rc + r from the jaw's centre).
         if translating(st):
             for k in range(n_lin(prm)):
                 p1 = ti.Vector([lin_at(prm, k, 0), lin_at(prm, k, 1)])
@@ -98,7 +100,7 @@ def scan_ball(
                 s1 = nh.dot(vi)
                 s2 = 0.5 * nh.dot(ai)
                 sg = 1.0 if s0 >= 0.0 else -1.0
-                h0 = sg * s0 - R
+                h0 = sg * s0 - Rc
                 # At the nose (h0 <= 0) and leaving it, a bounce just resolved; if the friction
                 # of the ball's spin pulls it back, it is at the nose again at the positive
                 # root of sg s2 t^2 + sg s1 t = 0 (arriving at the speed it left with).
@@ -152,7 +154,7 @@ def scan_ball(
                 if k < L.NB + nj:
                     q = k - L.NB
                     C = ri - ti.Vector([jaw_at(prm, q, 0), jaw_at(prm, q, 1)])
-                    D = R + jaw_at(prm, q, 2)
+                    D = Rc + jaw_at(prm, q, 2)
                 else:
                     q = k - L.NB - nj
                     C = ri - ti.Vector([pocket_at(prm, q, 0), pocket_at(prm, q, 1)])

@@ -14,7 +14,11 @@ POCKETED = 4
 # Parameter vector layout.
 P_R, P_M, P_G, P_US, P_UR, P_USP, P_EB, P_EC, P_FC = range(9)
 P_CUE_M, P_END_M, P_SQUIRT, P_TA, P_TB, P_TC = range(9, 15)
-P_BB_MODEL, P_CU_MODEL, P_OMEGA_RATIO, P_SIN_TC, P_MAX_EVENTS = range(15, 20)
+P_BB_MODEL, P_CU_MODEL, P_OMEGA_RATIO, P_CU_DET, P_MAX_EVENTS = range(15, 20)
+# Cushion contact geometry (params.CUSHION_GEOMETRIES): P_CU_DET is the horizontal distance from
+# a nose edge (rail line or jaw circle) to the ball centre at contact, P_CU_DZ = h - R the height
+# of the nose above the centre, P_CU_JAW_C 1.0 where a jaw's normal starts at the jaw's centre.
+P_CU_DZ, P_CU_JAW_C = 20, 21
 P_SIZE = 24
 
 # The kernel's environment vector ``env``: the parameters above (so prm[P_*] indexing holds),

@@ -234,18 +234,24 @@ def stronge_tangential(vt0, vn0, mu, e, omega_ratio):
 
 
 @ti.func
-def cushion(bs: ti.template(), n, i, nx, ny, prm: ti.template()):
-    """Ball i hits a cushion whose nose normal (toward the ball) is (nx, ny).
+def cushion(bs: ti.template(), n, i, nx, ny, r_jaw, prm: ti.template()):
+    """Ball i hits a cushion whose horizontal normal (toward the ball) is (nx, ny); r_jaw is the
+    jaw circle's radius (0 for a rail).
 
-    The contact is at the nose height h: sin(theta) = (h - R) / R above the ball's centre
-    (Han 2005, Eq. 1). Default: Stronge's compliant frictional impact (pooltool's default);
-    option: Han 2005's impulse model (Mathavan et al. 2010, Eqs. 14-23), with Coulomb's limit on
-    the sticking impulse and the slip direction for sliding.
+    The contact normal is tilted down toward the ball by theta, from the geometry that detected
+    the contact (params.CUSHION_GEOMETRIES): the nose edge, at height h, is h - R above the
+    centre and P_CU_DET from it horizontally, plus r_jaw where a jaw's normal starts at the jaw's
+    centre. pooltool 0.6.0: tan(theta) = (h - R) / R on rails, (h - R) / (R + r_jaw) on jaws;
+    exact: sin(theta) = (h - R) / R on both. Default: Stronge's compliant frictional impact
+    (pooltool's default); option: Han 2005's impulse model (Mathavan et al. 2010, Eqs. 14-23),
+    with Coulomb's limit on the sticking impulse and the slip direction for sliding.
     """
     R, m = prm[L.P_R], prm[L.P_M]
     e, mu = prm[L.P_EC], prm[L.P_FC]
-    s_t = prm[L.P_SIN_TC]
-    c_t = ti.sqrt(1.0 - s_t * s_t)
+    hz = prm[L.P_CU_DET] + prm[L.P_CU_JAW_C] * r_jaw
+    dz = prm[L.P_CU_DZ]
+    ln = ti.sqrt(hz * hz + dz * dz)
+    s_t, c_t = dz / ln, hz / ln
     v, w = get_vw(bs, n, i)
     nxy = ti.Vector([nx, ny, 0.0])
     if prm[L.P_CU_MODEL] < 0.5:

@@ -167,7 +167,7 @@ def simulate_kernel(
                 bi[n, ei, 1] = 1
             else:
                 q = bi[n, ei, 3]
-                nx, ny = 0.0, 0.0
+                nx, ny, rj = 0.0, 0.0, 0.0
                 if kind == L.EV_LINEAR_CUSHION:
                     x1, y1 = lin_at(prm, q, 0), lin_at(prm, q, 1)
                     dx = lin_at(prm, q, 2) - x1
@@ -181,7 +181,8 @@ def simulate_kernel(
                     dy = bs[n, ei, 1] - jaw_at(prm, q, 1)
                     ln = ti.sqrt(dx * dx + dy * dy)
                     nx, ny = dx / ln, dy / ln
-                cushion(bs, n, ei, nx, ny, prm)
+                    rj = jaw_at(prm, q, 2)
+                cushion(bs, n, ei, nx, ny, rj, prm)
                 classify(bs, bi, n, ei, prm)
                 bi[n, ei, 1] = 1
                 o_i[n, ei, 2] += 1
