@@ -12,7 +12,7 @@ from ninepool_ti.game.omega.sweep import sweep_macros
 from ninepool_ti.game.runout import play_run, random_break
 
 T = make_table("9ft")
-SNOOKERED = 1  # held-out game 1 of seed 7: after the break no aiming path pots the 1
+SNOOKERED = 59  # held-out game 59 of seed 7: after the break no aiming path pots the 1
 
 
 @pytest.fixture(scope="module")

@@ -169,7 +169,7 @@ def test_the_rl_agent_adds_sweep_macros_when_its_config_says_so():
     from ninepool_ti.game.runout import random_break
 
     table = make_table("9ft")
-    state, _ = random_break(np.random.default_rng([7, 1]), table, False)  # a snooker
+    state, _ = random_break(np.random.default_rng([7, 59]), table, False)  # a snooker (test_escape)
     cfg = _cfg()
     cfg.search = dataclasses.replace(cfg.search, max_trials=4)
     net = build_net(cfg.net).eval()
