@@ -27,7 +27,7 @@ test-fast: venv
 demo: venv
 	$(BIN)/ninepool train --config configs/cpu.yaml --run-dir runs/demo --fresh
 	$(BIN)/ninepool play --agent rl --checkpoint runs/demo/ckpt.pt --seed 3 --output runs/demo/game.gif
-	$(BIN)/python -m ninepool_ti.demo --out runs/demo/shots
+	$(BIN)/python -m ninepool_ti.io.demo --out runs/demo/shots
 	@echo "demo: see runs/demo/ (summary.json, losses.png, actions.png, eval_final.png, game.gif)"
 
 bench: venv

@@ -2,7 +2,7 @@
 
 For each K in {1, 16, 64} the pure-search player (heuristic evaluator) decides on the same
 post-break positions. Time is split into physics (the simulate_shots kernel calls), Omega(s')
-(aiming.macros_batch for the simulated outcomes: its kernel and host code), the rest of the
+(omega.macros_batch for the simulated outcomes: its kernel and host code), the rest of the
 game logic (rules, actions, next states), evaluator (q and policy) and the planner's own
 bookkeeping (the rest: search/). Each K runs ``--repeats`` times, interleaved, and the table
 shows the medians. Also the planner's cost per trial on a game that costs nothing (NullGame),

@@ -56,7 +56,8 @@ def _import(*names):
 
 
 def physics() -> dict:
-    from ninepool_ti import BALL_IDS, simulate_shots
+    from ninepool_ti import simulate_shots
+    from ninepool_ti.io import parse_shots
 
     random_layouts = _import(
         "ninepool_ti.game.racks:random_layouts", "ninepool_ti.layouts:random_layouts"
@@ -65,14 +66,9 @@ def physics() -> dict:
         "ninepool_ti.game.racks:random_actions", "ninepool_ti.layouts:random_actions"
     )
     shots = json.loads((ROOT / "tests/data/pooltool_reference_shots.json").read_text())["shots"]
-    n = len(shots)
-    balls, on, act = np.zeros((n, 10, 2)), np.zeros((n, 10), bool), np.zeros((n, 5))
-    for k, s in enumerate(shots):
-        for b, xy in s["initial_positions"].items():
-            balls[k, BALL_IDS.index(b)] = xy
-            on[k, BALL_IDS.index(b)] = True
-        a = s["action"]
-        act[k] = [a["V0"], a["phi"], a["theta"], a["a"], a["b"]]
+    doc = [{"id": s["id"], "balls": s["initial_positions"], "action": s["action"]} for s in shots]
+    batch = parse_shots({"shots": doc})
+    balls, on, act = batch.balls, batch.on_table, batch.actions
     out = {"reference_20": _results_digest(simulate_shots(balls, on, act, trace=True))}
     rng = np.random.default_rng(0)
     b = random_layouts(8192, rng)

@@ -11,14 +11,16 @@ import importlib.util
 from pathlib import Path
 
 from ninepool_ti import simulate_shots
-from ninepool_ti.params import CUSHION_GEOMETRIES, CUSHION_MODELS, DEFAULT
+from ninepool_ti.physics.params import CUSHION_GEOMETRIES, CUSHION_MODELS, DEFAULT
 
 ROOT = Path(__file__).resolve().parent.parent
 
 
 def _played():
     # The test module owns the data loading and the comparison; reuse it as is.
-    spec = importlib.util.spec_from_file_location("played", ROOT / "tests" / "test_played_shots.py")
+    spec = importlib.util.spec_from_file_location(
+        "played", ROOT / "tests" / "physics" / "test_played_shots.py"
+    )
     mod = importlib.util.module_from_spec(spec)
     spec.loader.exec_module(mod)
     return mod

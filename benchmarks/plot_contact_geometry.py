@@ -13,7 +13,7 @@ import argparse
 
 import numpy as np
 
-from ninepool_ti.params import DEFAULT
+from ninepool_ti.physics.params import DEFAULT
 
 
 def _panel(ax, title, d_edge, normal_from, tilt_label, jaw_r=0.0):

@@ -41,7 +41,7 @@ class SelfPlayConfig:
     """Safety cap on shots per game."""
     sweep: bool = False
     """Where Omega(s) holds only safeties, add the pots a simulated sweep of cue directions
-    finds (ninepool_ti.escape; beyond the paper). Pair with ``search.mean_first``."""
+    finds (ninepool_ti.game.omega.sweep; beyond the paper). Pair with ``search.mean_first``."""
     exploration_macro_eps: float = 0.0
     """Probability of playing a random macro of Omega(s) (with the search's micro) instead of
     A*, for exploration beyond the tree's own; 0 is the paper."""

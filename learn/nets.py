@@ -1,6 +1,6 @@
 """The shared Q / pi network of the paper (SIII-B).
 
-One CNN trunk reads the ten feature planes of a (state, macro) pair (``ninepool_ti.features``)
+One CNN trunk reads the ten feature planes of a (state, macro) pair (``ninepool_ti.game.features``)
 and feeds two heads:
 
 * Q(s, A): one value, ``tanh`` into [-1, 1] (the rewards' scale: 1 legal 9, 0 other legal pot,
@@ -54,11 +54,11 @@ class NetConfig:
     dense: int = 512
     """Width of the dense layer after the flattened convolutions."""
     in_planes: int = 10
-    """Input planes (``ninepool_ti.features.N_PLANES``)."""
+    """Input planes (``ninepool_ti.game.features.N_PLANES``)."""
     height: int = 125
-    """Plane rows (``ninepool_ti.features.H``)."""
+    """Plane rows (``ninepool_ti.game.features.H``)."""
     width: int = 62
-    """Plane columns (``ninepool_ti.features.W``)."""
+    """Plane columns (``ninepool_ti.game.features.W``)."""
     micro_low: Tuple[float, ...] = tuple(float(v) for v in MICRO_LOW)
     """Lower bound of each micro dimension (dpsi deg, V0 m/s, theta deg, a, b)."""
     micro_high: Tuple[float, ...] = tuple(float(v) for v in MICRO_HIGH)

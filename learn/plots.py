@@ -64,10 +64,10 @@ def _rows(path):
 
 
 def plot_losses(rows: list, path: str):
-    import matplotlib
+    import matplotlib  # heavy: loaded only to draw
 
     matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
+    import matplotlib.pyplot as plt  # heavy: loaded only to draw
 
     rows = [r for r in rows if "losses/loss_total" in r]
     fig, axes = plt.subplots(1, 2, figsize=(10, 3.6), dpi=110)
@@ -104,10 +104,10 @@ def plot_losses(rows: list, path: str):
 
 def plot_actions(shots: list, path: str, table=None):
     """Fig. 4: pocket id, dpsi, V0, a, b, distance to the ball on, cue-ball heat map."""
-    import matplotlib
+    import matplotlib  # heavy: loaded only to draw
 
     matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
+    import matplotlib.pyplot as plt  # heavy: loaded only to draw
 
     table = table or make_table("9ft")
     fig, axes = plt.subplots(2, 4, figsize=(12, 5.5), dpi=100)

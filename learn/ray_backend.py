@@ -256,7 +256,7 @@ class RayTrainer:
         num_gpus = 1 if (tc.device in ("auto", "cuda") and gpus >= 1) else 0
         # Prefer the driver's node, so that the run directory is the one the user named;
         # elsewhere it must be on storage every node shares (README, "On a cluster").
-        from ray.util.scheduling_strategies import NodeAffinitySchedulingStrategy
+        from ray.util.scheduling_strategies import NodeAffinitySchedulingStrategy  # optional: ray
 
         here = NodeAffinitySchedulingStrategy(
             node_id=self.ray.get_runtime_context().get_node_id(), soft=True

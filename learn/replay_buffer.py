@@ -33,7 +33,7 @@ FIELDS: Dict[str, tuple] = {
     "on_table": (np.bool_, (N_BALLS,)),  # s_t balls on the table
     "path": (np.float32, (MAX_POINTS, 2)),  # A_t polyline, zero-padded after n_points
     "n_points": (np.int8, ()),  # points of the path in use (1..MAX_POINTS)
-    "kind": (np.int8, ()),  # index into ninepool_ti.aiming.KINDS
+    "kind": (np.int8, ()),  # index into ninepool_ti.omega.macro.KINDS
     "pocket": (np.int8, ()),  # pocket index, -1 for safe hits
     "target": (np.int8, ()),  # the ball on (first ball to hit)
     "via": (np.int8, ()),  # the ball that drops in a combo, else -1

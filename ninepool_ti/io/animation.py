@@ -274,7 +274,7 @@ def write_animation(frames, path, fps: float = 20):
 
 
 def _write_gif(frames, path: Path, fps: float):
-    from PIL import Image
+    from PIL import Image  # heavy: loaded only to write a GIF
 
     # One palette for the whole animation, from a mosaic of a few frames.
     pick = np.unique(np.linspace(0, len(frames) - 1, min(len(frames), 8)).round().astype(int))

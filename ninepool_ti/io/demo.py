@@ -1,7 +1,4 @@
-"""``make demo``: simulate a break and a few shots, write pictures and a results file.
-
-(Later issues turn this into the main job: a short training run with evaluation and replays.)
-"""
+"""``make demo``'s shot pictures: a break and a fan of shots after it, with a results file."""
 
 from __future__ import annotations
 
@@ -14,6 +11,7 @@ import numpy as np
 
 from ninepool_ti.game.racks import rack_nine
 from ninepool_ti.io.render import shot_picture
+from ninepool_ti.io.shotfile import shot_summary
 from ninepool_ti.physics.shots import simulate_shots
 
 
@@ -59,12 +57,12 @@ def main(argv=None) -> int:
         a = acts[i]
         title = f"shot {i}: V0={a[0]:.1f} phi={a[1]:.1f} a={a[3]:.1f} b={a[4]:.1f}"
         shot_picture(bb, oo, res, i, title).save(f"{args.out}/shot_{i}.png")
-        summaries.append({"id": f"shot_{i}", **res.summary(i)})
+        summaries.append({"id": f"shot_{i}", **shot_summary(res, i)})
     with open(f"{args.out}/results.json", "w") as f:
-        json.dump({"break": brk.summary(0), "shots": summaries}, f, indent=1)
+        json.dump({"break": shot_summary(brk, 0), "shots": summaries}, f, indent=1)
     print(
         f"break: {brk.n_events[0]} events, "
-        f"pocketed {[p['ball'] for p in brk.summary(0)['pocketed']]}"
+        f"pocketed {[p['ball'] for p in shot_summary(brk, 0)['pocketed']]}"
         f" (first call incl. compile {t_first:.1f} s)"
     )
     for s in summaries:

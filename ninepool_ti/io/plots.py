@@ -10,7 +10,7 @@ def plot_hist(summaries: list, path: str, title: str | None = None):
     import matplotlib  # heavy: loaded only to draw
 
     matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
+    import matplotlib.pyplot as plt  # heavy: loaded only to draw
 
     fig, ax = plt.subplots(figsize=(7, 3.6), dpi=120)
     k = len(summaries)

@@ -2,7 +2,7 @@
 
 Draws are a counter-based hash of (seed, shot index, draw), never a stateful generator, so a
 shot's noise is the same whether it is simulated alone or in a batch of any size, and on any
-number of threads (DESIGN §3).
+number of threads.
 """
 
 from __future__ import annotations

@@ -90,12 +90,9 @@ def serial_launch(n: int, now: dict, max_serial: int = 1) -> bool:
     """Whether a kernel launch over ``n`` items (shots, states) runs serialised on the calling
     thread: on the CPU, for up to ``max_serial`` items (1 for physics; the Omega kernel
     passes its own), or for any number where Taichi has one thread. ``now`` is
-    ``current()``. Measured on 2 cores: a parallel CPU launch costs about 110 us more than a
-    serial one, and the Python that runs after it is slower too (the search's bookkeeping
-    took 2.4x as long after a parallel launch as after a serial one; docs/search.md). The
-    serial variant is a second compiled instance of the same kernel body, so results do not
-    depend on which ran (tests/test_determinism.py: a shot alone against the same shot in a
-    batch of 8192, and 1 thread against 2)."""
+    ``current()``. A parallel CPU launch costs more than a serial one and slows the Python after
+    it (figures in docs/search.md). The serial variant is a second compiled instance of the same
+    kernel body, so results do not depend on which ran (tests/physics/test_determinism.py)."""
     return now["arch"] == "cpu" and (n <= max_serial or now["threads"] == 1)
 
 

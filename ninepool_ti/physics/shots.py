@@ -80,7 +80,7 @@ class Trace:
 
     times: np.ndarray  # [N, M] f64 event times (s)
     states: np.ndarray  # [N, M, 10, 8] x, y, vx, vy, wx, wy, wz, motion state
-    events: np.ndarray  # [N, M, 3] i32 event kind, ball, other ball / -1 (physics/layout.py)
+    events: np.ndarray  # [N, M, 3] i32 event kind, ball, other ball / -1 (kernels/layout.py)
     length: np.ndarray  # [N] i32 events recorded (capped at M; see ``overflow``)
     overflow: np.ndarray  # [N] bool more events than M happened
 

@@ -1,6 +1,6 @@
 """Table geometry (numpy): cushion segments, pocket jaws, pockets, spots and the kitchen.
 
-Frame (DESIGN §2, the same as pooltool): origin at the corner of the playing surface at the
+Frame (the same as pooltool): origin at the corner of the playing surface at the
 cushion-nose lines, x across the table (0..w), y along it (0..l); the break is played from
 behind the head string y = l/4 and the rack's apex sits on the foot spot (w/2, 3l/4).
 Pocket ids: lb (0,0), rb (w,0), lc (0,l/2), rc (w,l/2), lt (0,l), rt (w,l).

@@ -1,7 +1,7 @@
 """Ball paths from a trace, on the host (numpy): for pictures and replays.
 
-Between two events each ball follows the same analytic law as the kernel (physics/motion.py);
-here it is evaluated at many times at once.
+Between two events each ball follows the same analytic law as the kernel
+(physics/kernels/motion.py); here it is evaluated at many times at once.
 """
 
 from __future__ import annotations

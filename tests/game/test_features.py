@@ -1,4 +1,4 @@
-"""The Table I input planes (ninepool_ti.features)."""
+"""The Table I input planes (ninepool_ti.game.features)."""
 
 import cv2
 import numpy as np

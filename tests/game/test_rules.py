@@ -1,4 +1,4 @@
-"""The WPA nine-ball rules of ``ninepool_ti.rules``, case by case (pure Python, no Taichi)."""
+"""The WPA nine-ball rules of ``ninepool_ti.game.rules``, case by case (pure Python, no Taichi)."""
 
 import json
 from types import SimpleNamespace

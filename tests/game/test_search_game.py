@@ -1,5 +1,5 @@
-"""The nine-ball MacroGame (ninepool_ti.adapter): mixed-macro batches, the vectorised referee on
-real shots, and that batching never changes what the planner decides."""
+"""The nine-ball MacroGame (ninepool_ti.game.search_game): mixed-macro batches, the vectorised
+referee on real shots, and that batching never changes what the planner decides."""
 
 import numpy as np
 import pytest

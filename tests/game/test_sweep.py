@@ -1,4 +1,4 @@
-"""Sweep macros (ninepool_ti.escape): pots found by simulation where Omega(s) has only
+"""Sweep macros (ninepool_ti.game.omega.sweep): pots found by simulation where Omega(s) has only
 safeties, checked by playing them; and the run they rescue for the mcts player."""
 
 import numpy as np

@@ -1,4 +1,4 @@
-"""Replays of a game (ninepool_ti.replay) on a tiny two-shot game."""
+"""Replays of a game (ninepool_ti.io.animation) on a tiny two-shot game."""
 
 from types import SimpleNamespace
 

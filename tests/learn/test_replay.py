@@ -59,7 +59,7 @@ def make_transitions(n, start=0, seed=0):
 def test_macro_record_round_trip_all_kinds():
     balls, on, om = some_macros(8)
     ms = [m for ms in om for m in ms]
-    # Omega(s) never makes sweep macros (ninepool_ti.escape does, by simulation): add one.
+    # Omega(s) never makes sweep macros (ninepool_ti.game.omega.sweep does, by simulation): add one.
     ms.append(Macro("sweep", -1, 123.25, 0.0, 0.0, 0.0, 917.0, balls[0][0, None], 1, speed=3.5))
     assert {m.kind for m in ms} >= set(KINDS)
     for m in ms:

@@ -7,8 +7,8 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from ninepool_ti import BALL_IDS, POCKET_IDS, make_table, simulate_shots
-from ninepool_ti.io import shot_summary
+from ninepool_ti import POCKET_IDS, make_table, simulate_shots
+from ninepool_ti.io import parse_shots, shot_summary
 
 DATA_DIR = Path(__file__).resolve().parents[1] / "data"
 
@@ -17,17 +17,10 @@ SHOTS = DATA["shots"]
 
 
 def _arrays():
-    n = len(SHOTS)
-    balls = np.zeros((n, 10, 2))
-    on = np.zeros((n, 10), bool)
-    act = np.zeros((n, 5))
-    for k, s in enumerate(SHOTS):
-        for b, xy in s["initial_positions"].items():
-            balls[k, BALL_IDS.index(b)] = xy
-            on[k, BALL_IDS.index(b)] = True
-        a = s["action"]
-        act[k] = [a["V0"], a["phi"], a["theta"], a["a"], a["b"]]
-    return balls, on, act
+    """The shots as arrays, through the shot-file reader."""
+    doc = [{"id": s["id"], "balls": s["initial_positions"], "action": s["action"]} for s in SHOTS]
+    batch = parse_shots({"shots": doc})
+    return batch.balls, batch.on_table, batch.actions
 
 
 @pytest.fixture(scope="module")

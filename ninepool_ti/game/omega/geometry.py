@@ -167,7 +167,7 @@ def macros_batch(
     the kernel where Taichi already runs on the CPU in f64 in this process (a process that
     simulates shots), numpy elsewhere (a learner need not start Taichi for Omega; on CUDA,
     where the bit-equality below has not been checked, fused multiply-adds could break it).
-    On the CPU both give the same macros to the bit (tests/test_aiming.py).
+    On the CPU both give the same macros to the bit (tests/game/test_omega.py).
 
     ``lazy``: the kernel path returns each state's macros as a ``MacroSet``, a sequence that
     keeps them as arrays and builds the Macro objects only when one is read; ``difficulties``

@@ -1,13 +1,13 @@
 """Omega(s) candidates in one Taichi kernel: the geometry and clearance tests of
-``aiming.macros_batch`` for every (state, candidate) pair in parallel. It returns which
+``omega.geometry.macros_batch`` for every (state, candidate) pair in parallel. It returns which
 candidates are feasible and their path points; the host derives cut, distances and difficulty
 from those points with the numpy code's own functions, so both backends agree to the bit.
 
-The search builds Omega(s') for every legal-pot outcome of every batch of trials; in numpy that
-cost about 230 us a state (docs/search.md) and was half of a decision's time. This kernel does
-the same arithmetic, candidate for candidate, so ``aiming.macros_batch`` gives the same macros
-whichever path it takes (tests/test_aiming.py compares the two on random layouts). One thread
-per (state, candidate); candidates are laid out as in the numpy code:
+The search builds Omega(s') for every legal-pot outcome of every batch of trials, so this is a
+hot path (figures in docs/search.md). This kernel does the same arithmetic, candidate for
+candidate, so ``omega.geometry.macros_batch`` gives the same macros whichever path it takes
+(tests/game/test_omega.py compares the two on random layouts). One thread per (state,
+candidate); candidates are laid out as in the numpy code:
 
     0..5     direct, pocket c
     6..29    bank, rail (c - 6) // 6, pocket (c - 6) % 6
@@ -31,15 +31,10 @@ N_CAND = 108
 CUT_SLACK = 1e-6
 
 N_PATH = 6  # most points in a candidate's path (a combination)
-# A parallel launch on the CPU costs about 110 us more than a serial one, whatever the thread
-# count (a trivial kernel: 150 us against 45), while a state's 108 candidates take about
-# 17 us on one thread: up to this many states the kernel runs serialised (and any number in a
-# one-thread process). Perfect scaling would put the break-even at 110 / 17 / (1 - 1/threads)
-# states: 13 on 2 threads, 7-8 on 8 or more; on these 2 cores it measured 16-48 (noisy). 12
-# is a compromise that is not far off on either. The search asks for a few states at a time
-# (the legal pots of a batch), the learner for hundreds.
+# Up to this many states the kernel runs serialised on the CPU: below it a parallel launch's
+# overhead outweighs the work (the break-even measured and derived in docs/search.md).
 SERIAL_MAX_STATES = 12
-# Kind codes of the candidate blocks (index into aiming.KINDS).
+# Kind codes of the candidate blocks (index into omega.macro.KINDS).
 DIRECT, BANK, KICK, COMBO = 0, 1, 2, 3
 # Launch cost grows with the number of ndarray arguments (11-27 us each here, docs/physics.md,
 # against a few us of work per state), so the kernel takes three packed arrays.
@@ -73,7 +68,8 @@ def _cut(a, o):
 @ti.func
 def _bank_point(a, t, axis, value, e, w, l):
     """(point, ok): where a ball from a meets the rail line to rebound to t, and whether that
-    point lies on a cushion (not near a pocket mouth); as aiming._bank_point and _on_rail."""
+    point lies on a cushion (not near a pocket mouth); as
+    omega.geometry._bank_point and _on_rail."""
     other = 1 - axis
     ha = ti.abs(a[axis] - value)
     ht = ti.abs(t[axis] - value)

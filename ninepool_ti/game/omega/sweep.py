@@ -7,9 +7,7 @@ safety hits, and a run-out is lost whatever the micro. Yet a pot often exists: t
 three-rail kicks, kiss shots. The batched simulator can look for them by brute force: one
 kernel launch tries every cue direction on a fine grid at a few speeds, and the legal pots
 become macros of kind "sweep" (aim ``phi``, stick speed ``speed``), ranked by how wide their
-window of potting directions is. Measured on the 18 snookered post-break positions of 200
-held-out games (seed 7), a 0.25 degree x 4-speed sweep found a legal pot in 16 of the 16
-where the cue ball was not in hand (docs/game.md).
+window of potting directions is (how often it finds one: docs/game.md).
 
 Under exact physics such a shot pots for certain; under execution noise most are fragile,
 which the search's robust replays (and the difficulty below) account for.

@@ -2,7 +2,7 @@
 nose, a jaw or a pocket, and its first contact with every other ball.
 
 Times are absolute (seconds since the strike) and cached in the workspace; an event only
-invalidates the entries of the balls it touched (DESIGN §3), so every event re-scans at most
+invalidates the entries of the balls it touched, so every event re-scans at most
 two balls. Every contact is sought only within the window where both polynomial paths hold
 (until the next transition of either ball).
 """

@@ -13,26 +13,20 @@ import numpy as np
 import pytest
 
 from ninepool_ti import BALL_IDS, POCKET_IDS, simulate_shots
+from ninepool_ti.io import parse_shots
 
-DATA = json.loads((Path(__file__).parent / "data" / "pooltool_played_shots.json").read_text())
+DATA = json.loads(
+    (Path(__file__).resolve().parents[1] / "data" / "pooltool_played_shots.json").read_text()
+)
 SHOTS = DATA["shots"]
 KINDS = ("direct", "bank", "kick", "combo", "safe", "sweep")
 MIN_PER_KIND = 20  # kinds with fewer stable shots are reported, not asserted
 
 
 def arrays(shots=SHOTS):
-    """The shots as simulate_shots' balls, on_table and actions arrays."""
-    n = len(shots)
-    balls = np.zeros((n, 10, 2))
-    on = np.zeros((n, 10), bool)
-    act = np.zeros((n, 5))
-    for k, s in enumerate(shots):
-        for b, xy in s["balls"].items():
-            balls[k, BALL_IDS.index(b)] = xy
-            on[k, BALL_IDS.index(b)] = True
-        a = s["action"]
-        act[k] = [a["V0"], a["phi"], a["theta"], a["a"], a["b"]]
-    return balls, on, act
+    """The shots as simulate_shots' balls, on_table and actions arrays (the shot-file reader)."""
+    batch = parse_shots({"shots": [{k: s[k] for k in ("id", "balls", "action")} for s in shots]})
+    return batch.balls, batch.on_table, batch.actions
 
 
 def outcome_agrees(res, k, s) -> bool:
