@@ -8,6 +8,7 @@ time a name is looked up.
 
 from __future__ import annotations
 
+import functools
 import inspect
 import json
 from importlib.metadata import entry_points
@@ -18,7 +19,6 @@ from ninepool_ti.physics.noise import is_noisy
 
 ENTRY_POINT_GROUP = "ninepool.agents"
 _REGISTRY: dict = {}
-_PLUGINS: dict = {}  # name -> entry point, not yet loaded
 
 
 def register(name: str):
@@ -107,18 +107,16 @@ def names() -> list:
     return sorted(set(_REGISTRY) | set(_plugins()))
 
 
+@functools.lru_cache(maxsize=None)
 def _plugins() -> dict:
-    """The agents other packages declare, by name (entry points, read once)."""
-    if not _PLUGINS:
-        _PLUGINS.update({ep.name: ep for ep in entry_points(group=ENTRY_POINT_GROUP)})
-        _PLUGINS[None] = None  # read: an empty group is not read again
-    return {k: v for k, v in _PLUGINS.items() if k is not None}
+    """The agents other packages declare, by name (entry points, read once; not yet loaded)."""
+    return {ep.name: ep for ep in entry_points(group=ENTRY_POINT_GROUP)}
 
 
 def _lookup(name: str):
     """The class registered as ``name``, importing its plugin first if need be (or None)."""
-    if name not in _REGISTRY and name in _plugins():
-        ep = _plugins()[name]
+    ep = _plugins().get(name)
+    if name not in _REGISTRY and ep is not None:
         try:
             cls = ep.load()
         except ImportError as e:
