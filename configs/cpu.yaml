@@ -1,16 +1,20 @@
-# A laptop: the paper's algorithm with a smaller network, fewer trials and a smaller replay.
+# A laptop: the paper's algorithm with a smaller network, fewer trials and a smaller replay,
+# under the computer-pool tournaments' execution noise (fastfiz).
 # Beyond the paper (documented in docs/learning.md): a target network is refreshed every 200
-# steps, and where Omega(s) holds only safeties a simulated sweep adds the pots it finds
+# steps; where Omega(s) holds only safeties a simulated sweep adds the pots it finds
 # (selfplay.sweep), the policy's own micro being tried first (search.mean_first), as the mcts
-# player does. The heads are the paper's (policy_residual: false). docs/learning.md (Runs 4-6)
-# says what a quarter of an hour of training changes with and without the sweeps.
+# player does; the heads are residuals around the mcts player's heuristic Q and default micro
+# (an untrained net plays like mcts); and the search's noisy replays of its best candidates
+# feed the replay (selfplay.replay_tuples), not only the shot played.
 name: cpu
 net:
   channels: [16, 16, 32, 32, 64, 64]
   dense: 128
-  policy_residual: false
+  policy_residual: true
+  q_residual: true
+  q_prior_sigma_deg: 0.3
 learner:
-  batch: 32
+  batch: 64
   lr: 3.0e-4
   target_update: 200
   max_next_macros: 6
@@ -22,7 +26,8 @@ search:
   max_trials: 160
   mean_first: true
 selfplay:
-  noise: none
+  noise: fastfiz
+  replay_tuples: 8
   games_per_iteration: 8
   max_macros: 6
   sweep: true
@@ -30,8 +35,8 @@ train:
   iterations: 10000
   time_budget_s: 180
   updates_per_iteration: 32
-  warmup_tuples: 64
-  replay_capacity: 20000
+  warmup_tuples: 256
+  replay_capacity: 100000
   eval_games: 40
   compare_mcts: true
   seed: 0

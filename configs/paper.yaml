@@ -24,7 +24,7 @@ search:
   batch_size: 1                             # trials one at a time, as the paper
   mean_first: false                         # every trial is pi + delta (Algorithm 1)
 selfplay:
-  noise: none
+  noise: fastfiz                            # beyond the paper (noise-free there): see docs/learning.md
   games_per_iteration: 64
   max_macros: 8
   sweep: false                              # Omega(s) from geometry only

@@ -5,6 +5,7 @@ Registered with ``ninepool_ti``'s agent registry through the ``ninepool.agents``
 
 from __future__ import annotations
 
+import dataclasses
 import os
 
 import numpy as np
@@ -15,7 +16,7 @@ from learn.learner import read_checkpoint
 from learn.net_evaluator import NetEvaluator
 from learn.nets import build_net
 from ninepool_ti import ConfigError
-from ninepool_ti.agents import PlannerAgent
+from ninepool_ti.agents import PlannerAgent, for_noise
 from search import SearchConfig
 
 
@@ -35,9 +36,16 @@ def load_player(checkpoint: str, device: str = "cpu"):
 
 
 class RLAgent(PlannerAgent):
-    """``checkpoint``: a training checkpoint; or pass ``net`` and ``search`` directly."""
+    """``checkpoint``: a training checkpoint; or pass ``net`` and ``search`` directly.
+
+    Under execution noise the search re-ranks its best candidates by noisy replays
+    (``ninepool_ti.agents.planner.for_noise``), as ``mcts`` does. ``batch_size``,
+    ``max_steps`` and ``robust`` (when not 0) replace the checkpoint's search budget, e.g.
+    ``rl:max_steps=200,batch_size=64`` searches with the ``mcts`` player's budget.
+    """
 
     name = "rl"
+    plans_for_noise = True
 
     def __init__(
         self,
@@ -48,6 +56,9 @@ class RLAgent(PlannerAgent):
         max_macros: int = 8,
         device: str = "cpu",
         sweep: bool = False,
+        batch_size: int = 0,
+        max_steps: int = 0,
+        robust: int = 0,
     ):
         if net is None:
             if checkpoint is None:
@@ -56,7 +67,13 @@ class RLAgent(PlannerAgent):
             search = search or cfg.search
             max_macros = cfg.selfplay.max_macros
             sweep = cfg.selfplay.sweep
-        super().__init__(search or SearchConfig(batch_size=16), noise, max_macros, sweep)
+        search = search or SearchConfig(batch_size=16)
+        budget = {"batch_size": batch_size, "max_steps": max_steps, "robust": robust}
+        for key, value in budget.items():
+            if value < 0:
+                raise ConfigError(f"agent 'rl' option {key!r} must be >= 0, not {value}")
+        search = dataclasses.replace(search, **{k: v for k, v in budget.items() if v})
+        super().__init__(for_noise(search, noise), noise, max_macros, sweep)
         self.net = net
         self.device = device
         self.explore_eps = 0.0  # self-play: chance of a random macro of Omega(s) instead of A*

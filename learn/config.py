@@ -22,8 +22,13 @@ from search import SearchConfig
 class SelfPlayConfig:
     """How the self-play workers play the run-out protocol."""
 
-    noise: str = "none"
-    """Execution noise of the shots played ("none", "fastfiz", "fastfiz*0.5")."""
+    noise: str = "fastfiz"
+    """Execution noise of the shots played ("fastfiz", "fastfiz*0.5", "none"). Under noise the
+    planner re-ranks its best candidates by noisy replays (``ninepool_ti.agents.for_noise``)."""
+    replay_tuples: int = 0
+    """Beyond the paper: tuples taken from the search's noisy replays, per tried root macro
+    (the first ``replay_tuples`` replays of its best candidate), besides the shot played;
+    0 = only the shot played (the paper). Needs noise."""
     workers: int = 0
     """Self-play workers: spawned processes (local backend; 0 plays in the training process)
     or Ray actors (ray backend; 0 = as many as the cluster's CPUs hold)."""

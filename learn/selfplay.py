@@ -31,6 +31,43 @@ class GameLog:
     decision_s: float = 0.0
 
 
+def replay_transitions(d, state, game_id: int, per_macro: int) -> list:
+    """Training tuples from the search's noisy replays (``Decision.robust_replays``): for each
+    root macro among the robust candidates, its best candidate's first ``per_macro`` replays,
+    each a transition ``(s, A, a, r, s', terminal)`` of the simulator under the noise, with
+    ``a`` the candidate's micro (the best the search found for ``A``). Empty without replays.
+    """
+    rep = d.robust_replays
+    if rep is None or per_macro <= 0 or len(d.robust_children) == 0:
+        return []
+    tree, macros = d.tree, d.state.omega
+    owners = tree.sub_macro_index[tree.child_sub[d.robust_children]]
+    out = []
+    for k in np.unique(owners):
+        cands = np.flatnonzero(owners == k)
+        c = int(cands[np.argmax(d.robust_values[cands])])
+        macro = macros[int(k)]
+        micro = tree.child_micro[d.robust_children[c]].astype(np.float32)
+        default = default_micros([macro])[0]
+        for r in np.flatnonzero(rep.candidate == c)[:per_macro]:
+            nxt = rep.next_state[r]
+            out.append(
+                Transition(
+                    balls=state.balls.astype(np.float32),
+                    on_table=state.on_table.copy(),
+                    macro=macro,
+                    micro=micro,
+                    reward=float(rep.reward[r]),
+                    next_balls=np.asarray(nxt.balls, np.float32),
+                    next_on_table=np.asarray(nxt.on_table, bool).copy(),
+                    terminal=bool(rep.terminal[r]),
+                    default_micro=default,
+                    game_id=game_id,
+                )
+            )
+    return out
+
+
 def play_game(
     agent: RLAgent,
     game_id: int,
@@ -39,14 +76,18 @@ def play_game(
     table=None,
     max_shots: int = 40,
     eps: float = 0.0,
+    replay_tuples: int = 0,
 ) -> GameLog:
-    """One game of the run-out protocol (``ninepool_ti.game.play_run``) collecting its tuples."""
+    """One game of the run-out protocol (``ninepool_ti.game.play_run``) collecting its tuples:
+    the shot played, and ``replay_tuples`` noisy replays per tried macro (``replay_transitions``).
+    """
     log = GameLog(game_id)
     agent.explore_eps = eps
 
     def collect(state, dec, rec):
         v = rec.verdict
         macro, micro = dec.macro, np.asarray(dec.info["micro"], dtype=np.float64)
+        log.transitions += replay_transitions(dec.info["decision"], state, game_id, replay_tuples)
         log.transitions.append(
             Transition(
                 balls=state.balls.astype(np.float32),
@@ -96,7 +137,8 @@ class Worker:
         got = runtime.init(arch=arch, threads=threads)
         device = "cuda" if got == "cuda" and torch.cuda.is_available() else "cpu"
         net = build_net(cfg.net).to(device)
-        self.agent = RLAgent.from_config(net, cfg, device=device)
+        self.agent = RLAgent.from_config(net, cfg, noise=cfg.selfplay.noise, device=device)
+        self.replay_tuples = cfg.selfplay.replay_tuples
         self.version = -1
 
     def play(self, version: int, weights, game_id, seed, noise, max_shots, eps) -> GameLog:
@@ -105,7 +147,7 @@ class Worker:
         if version != self.version:
             self.agent.net.load_state_dict(weights())
             self.version = version
-        return play_game(self.agent, game_id, seed, noise, None, max_shots, eps)
+        return play_game(self.agent, game_id, seed, noise, None, max_shots, eps, self.replay_tuples)
 
 
 _WORKER: list = []  # the worker of this pool process
@@ -129,7 +171,7 @@ class SelfPlay:
         self.version = 0
         self.pool = None
         sp = cfg.selfplay
-        self.local = RLAgent.from_config(net, cfg)
+        self.local = RLAgent.from_config(net, cfg, noise=sp.noise)
         if sp.workers > 0:
             ctx = mp.get_context("spawn")
             self.pool = ctx.Pool(
@@ -143,7 +185,14 @@ class SelfPlay:
         if self.pool is None:
             return [
                 play_game(
-                    self.local, g, seed, sp.noise, None, sp.max_shots, sp.exploration_macro_eps
+                    self.local,
+                    g,
+                    seed,
+                    sp.noise,
+                    None,
+                    sp.max_shots,
+                    sp.exploration_macro_eps,
+                    sp.replay_tuples,
                 )
                 for g in game_ids
             ]

@@ -4,12 +4,12 @@ A standalone (numpy-only) implementation of the search of Chen & Li, "Macro and 
 Reinforcement Learning for Playing Nine-ball Pool" (§III-C, Algorithm 1). Plug a game in by
 implementing ``MacroGame`` (``BatchMacroGame`` to simulate rows of several macros in one call,
 ``NoisyMacroGame`` for the robust option) and an ``Evaluator``; call ``plan``. See
-docs/search.md. These twelve names are the public API; the modules behind them (``config``,
+docs/search.md. These thirteen names are the public API; the modules behind them (``config``,
 ``planner``, ``protocols``, ``renewal``, ``select``, ``tree``) hold the rest.
 """
 
 from search.config import SearchConfig
-from search.planner import Decision, SearchStats, Trials, plan
+from search.planner import Decision, RobustReplays, SearchStats, Trials, plan
 from search.protocols import BatchMacroGame, Evaluator, MacroGame, MicroSpace, NoisyMacroGame
 from search.renewal import RenewalRule
 from search.tree import Tree
@@ -20,6 +20,7 @@ __all__ = [
     "Decision",
     "SearchStats",
     "Trials",
+    "RobustReplays",
     "MacroGame",
     "BatchMacroGame",
     "NoisyMacroGame",

@@ -107,6 +107,7 @@ class Decision:
     robust_values: np.ndarray  # [C] their mean values over the noise draws, else [0]
     tree: Tree  # the whole search tree (shrunk)
     stats: SearchStats
+    robust_replays: Optional["RobustReplays"] = None  # the noisy replays, when robust > 0
 
     @property
     def trials(self) -> Trials:
@@ -122,6 +123,31 @@ class Decision:
             value=tree.child_value[kept],
             next_state=[tree.child_next_state[c] for c in kept],
             child=kept,
+        )
+
+
+@dataclasses.dataclass(frozen=True)
+class RobustReplays:
+    """The noisy replays of the robust option, ``M = config.robust`` per candidate.
+
+    Each row is a transition of the game under its noise model: ``(s, A_c, a_c + noise, r,
+    s', terminal)`` for candidate ``c``; a learner can use them as Q(s, A_c) samples.
+    """
+
+    candidate: np.ndarray  # [C * M] int64 index into Decision.robust_children
+    reward: np.ndarray  # [C * M] float64
+    terminal: np.ndarray  # [C * M] bool
+    value: np.ndarray  # [C * M] float64 r + gamma * max Q(s', .)
+    next_state: List[Any]  # [C * M] opaque states s'
+
+    def concat(self, other: "RobustReplays", offset: int) -> "RobustReplays":
+        """These rows then ``other``'s, whose candidates are shifted by ``offset``."""
+        return RobustReplays(
+            np.concatenate([self.candidate, other.candidate + offset]),
+            np.concatenate([self.reward, other.reward]),
+            np.concatenate([self.terminal, other.terminal]),
+            np.concatenate([self.value, other.value]),
+            list(self.next_state) + list(other.next_state),
         )
 
 
@@ -570,6 +596,7 @@ def _decide(
     children = tree.children_of(sub)
     robust_children = np.zeros(0, dtype=np.int64)
     robust_values = np.zeros(0)
+    replays: Optional[RobustReplays] = None
 
     if children.size == 0:
         # Only when the budget ran out before A* was tried (max_trials below the number of
@@ -602,7 +629,7 @@ def _decide(
             owners = np.array([sub_macro[int(tree.child_sub[c])] for c in robust_children])
             if callable(getattr(game, "simulate_noisy_batch", None)):
                 # All candidates, whatever their macro, in one simulate_noisy_batch call.
-                robust_values = _robust_values(
+                robust_values, replays = _robust_values(
                     game,
                     evaluator,
                     state,
@@ -615,9 +642,10 @@ def _decide(
                 )
             else:
                 # One simulate_noisy call per macro among the candidates (ascending index).
+                order_rows = []
                 for k in np.unique(owners):
                     rows = owners == k
-                    robust_values[rows] = _robust_values(
+                    robust_values[rows], part = _robust_values(
                         game,
                         evaluator,
                         state,
@@ -627,6 +655,13 @@ def _decide(
                         robust_rng,
                         stats,
                     )
+                    # Candidate indices of ``part`` are local to ``rows``: map them back.
+                    where = np.flatnonzero(rows)
+                    part = dataclasses.replace(part, candidate=where[part.candidate])
+                    order_rows.append(part)
+                replays = order_rows[0]
+                for part in order_rows[1:]:
+                    replays = replays.concat(part, 0)
             pick = int(np.argmax(robust_values))
             child = int(robust_children[pick])
             value = float(robust_values[pick])
@@ -653,6 +688,7 @@ def _decide(
         robust_values=robust_values,
         tree=tree.shrink(),
         stats=stats,
+        robust_replays=replays,
     )
 
 
@@ -675,7 +711,7 @@ def _robust_values(
     One ``simulate_noisy`` call on the ``C * M`` rows (each candidate repeated ``M`` times,
     the game drawing independent noise per row from one seed) and one ``evaluator.q`` call
     for their non-terminal outcomes; the value of a replay is ``r + gamma * max Q(s', .)``.
-    Returns float ``[C]``.
+    Returns (float ``[C]``, the ``RobustReplays`` in row order).
     """
     draws = config.robust
     rows = np.repeat(candidates, draws, axis=0)
@@ -691,4 +727,11 @@ def _robust_values(
         )
     best = _evaluate_next(game, evaluator, outcome, stats).best
     values = outcome.rewards + config.gamma * np.where(outcome.terminal, 0.0, best)
-    return values.reshape(len(candidates), draws).mean(axis=1)
+    replays = RobustReplays(
+        candidate=np.repeat(np.arange(len(candidates), dtype=np.int64), draws),
+        reward=np.asarray(outcome.rewards, np.float64),
+        terminal=np.asarray(outcome.terminal, bool),
+        value=values,
+        next_state=list(outcome.next_states),
+    )
+    return values.reshape(len(candidates), draws).mean(axis=1), replays

@@ -8,9 +8,8 @@ entry-point group.
 
 from ninepool_ti.agents import greedy, planner, random  # noqa: F401  (they register themselves)
 from ninepool_ti.agents.base import Agent, Choice
-from ninepool_ti.agents.planner import MCTSAgent, PlannerAgent
+from ninepool_ti.agents.planner import MCTSAgent, PlannerAgent, for_noise
 from ninepool_ti.agents.registry import (
-    PLANS_FOR_NOISE,
     get_agent,
     make_agent,
     names,
@@ -23,10 +22,10 @@ __all__ = [
     "Choice",
     "PlannerAgent",
     "MCTSAgent",
+    "for_noise",
     "register",
     "get_agent",
     "make_agent",
     "names",
     "parse_spec",
-    "PLANS_FOR_NOISE",
 ]

@@ -26,6 +26,9 @@ class Agent:
     """Base class: subclasses implement ``decide``; ``place`` has a sensible default."""
 
     name = "agent"
+    #: True for agents that take a ``noise`` option and plan for the execution noise the
+    #: shots will meet (``make_agent`` passes it to them).
+    plans_for_noise = False
 
     def decide(self, state: GameState, table: Table, rng: np.random.Generator) -> Choice:
         raise NotImplementedError

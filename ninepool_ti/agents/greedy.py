@@ -47,6 +47,8 @@ def score_outcomes(res, on_before, table):
 
 @register("greedy")
 class GreedyAgent(Agent):
+    plans_for_noise = True
+
     def __init__(
         self, n_macros: int = 4, noise=None, robust: int = 8, top: int = 6, sweep: bool = False
     ):

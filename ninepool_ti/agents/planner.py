@@ -8,6 +8,8 @@ same planner with the trained nets.
 
 from __future__ import annotations
 
+import dataclasses
+
 import numpy as np
 
 from ninepool_ti.agents.base import Agent, Choice
@@ -16,6 +18,21 @@ from ninepool_ti.game.heuristics import HeuristicEvaluator
 from ninepool_ti.game.search_game import NineBall, micros_to_actions
 from ninepool_ti.physics.noise import is_noisy
 from search import Decision, SearchConfig, plan
+
+#: The robust re-ranking a planner uses under execution noise when its config sets none: the
+#: 8 best root children over all macros (and each tried macro's best), 32 noisy replays each.
+NOISY_ROBUST = dict(robust=32, robust_candidates=8, robust_across_macros=True)
+
+
+def for_noise(config: SearchConfig, noise) -> SearchConfig:
+    """``config`` for shots that meet ``noise``: under noise, the robust re-ranking
+    (``NOISY_ROBUST`` where the config has none), since the best noise-free outcome is
+    optimistic; without noise, none (replays would repeat the same shot)."""
+    if not is_noisy(noise):
+        return dataclasses.replace(config, robust=0)
+    if config.robust == 0:
+        return dataclasses.replace(config, **NOISY_ROBUST)
+    return config
 
 
 class PlannerAgent(Agent):
@@ -70,6 +87,8 @@ class PlannerAgent(Agent):
 
 @register("mcts")
 class MCTSAgent(PlannerAgent):
+    plans_for_noise = True
+
     def __init__(
         self,
         noise=None,

@@ -57,20 +57,17 @@ def parse_spec(spec: str):
     return name, kw
 
 
-PLANS_FOR_NOISE = ("greedy", "mcts")  # agents that replay their candidates under the noise
-
-
 def make_agent(spec: str, noise=None, **defaults) -> Agent:
     """``get_agent`` from a spec (``parse_spec``); ``defaults`` fill options the spec leaves
     out, and so does ``noise`` (the execution noise the shots will meet) for the agents that
     plan for it. An option the agent does not take is a ``ConfigError`` that lists the ones
     it does."""
     name, kw = parse_spec(spec)
-    if name in PLANS_FOR_NOISE and is_noisy(noise):
+    cls = _lookup(name)
+    if getattr(cls, "plans_for_noise", False) and is_noisy(noise):
         defaults = {"noise": noise, **defaults}
     for k, v in defaults.items():
         kw.setdefault(k, v)
-    cls = _lookup(name)
     if cls is not None:
         sig = inspect.signature(cls.__init__).parameters
         params = [p for p in sig if p != "self"]

@@ -72,6 +72,13 @@ def test_robust_prefers_a_safer_micro_with_a_higher_true_value():
     assert robust.child in robust.robust_children
     assert robust.value == robust.robust_values.max()
     assert robust.robust_values.shape == (64,)
+    # The replays behind the means: M rows per candidate, in candidate order.
+    rep = robust.robust_replays
+    np.testing.assert_array_equal(rep.candidate, np.repeat(np.arange(64), 100))
+    assert len(rep.next_state) == 64 * 100
+    means = np.array([rep.value[rep.candidate == c].mean() for c in range(64)])
+    np.testing.assert_allclose(means, robust.robust_values)
+    assert plain.robust_replays is None
     # The noisy mean is below the optimistic noise-free max.
     assert robust.value < plain.value
     assert plain.robust_children.size == 0
@@ -117,6 +124,12 @@ def test_robust_across_macros_can_change_the_macro():
     # one noisy call per route.
     assert len(game.noisy_rows) == 2 and sum(game.noisy_rows) == 9 * 200
     assert np.max(across.tree.child_value[across.robust_children]) > 0.5
+    # Replays of both per-route calls map back to their candidates: each candidate's M rows,
+    # and their means are the robust values.
+    rep = across.robust_replays
+    assert np.bincount(rep.candidate).tolist() == [200] * 9
+    for c in range(9):
+        assert rep.value[rep.candidate == c].mean() == pytest.approx(across.robust_values[c])
 
 
 class _BatchTwoRoutesGame(TwoRoutesGame):
