@@ -1,0 +1,46 @@
+# The reference run whose weights ship with the package (learn/weights/): cpu.yaml
+# with a 70-minute budget on this 2-core machine, checkpointed every iteration (--resume goes on).
+# The evaluation is benchmarks/compare_agents.py on paired games (docs/learning.md).
+#
+# cpu.yaml: a laptop: the paper's algorithm with a smaller network, fewer trials and a smaller replay,
+# under the computer-pool tournaments' execution noise (fastfiz).
+# Beyond the paper (documented in docs/learning.md): a target network is refreshed every 200
+# steps; where Omega(s) holds only safeties a simulated sweep adds the pots it finds
+# (selfplay.sweep), the policy's own micro being tried first (search.mean_first), as the mcts
+# player does; the heads are residuals around the mcts player's heuristic Q and default micro
+# (an untrained net plays like mcts); and the search's noisy replays of its best candidates
+# feed the replay (selfplay.replay_tuples), not only the shot played.
+name: reference
+net:
+  channels: [16, 16, 32, 32, 64, 64]
+  dense: 128
+  policy_residual: true
+  q_residual: true
+  q_prior_sigma_deg: 0.3
+learner:
+  batch: 64
+  lr: 3.0e-4
+  target_update: 200
+  max_next_macros: 6
+search:
+  alpha: 0.95
+  gamma: 0.95
+  batch_size: 32
+  max_steps: 40
+  max_trials: 160
+  mean_first: true
+selfplay:
+  noise: fastfiz
+  replay_tuples: 8
+  games_per_iteration: 8
+  max_macros: 6
+  sweep: true
+train:
+  iterations: 10000
+  time_budget_s: 4200
+  updates_per_iteration: 32
+  warmup_tuples: 256
+  replay_capacity: 100000
+  eval_games: 0
+  compare_mcts: false
+  seed: 0
