@@ -11,6 +11,7 @@ import os
 import numpy as np
 import torch
 
+from learn import weights
 from learn.config import from_dict
 from learn.learner import read_checkpoint
 from learn.net_evaluator import NetEvaluator
@@ -21,9 +22,15 @@ from search import SearchConfig
 
 
 def load_player(checkpoint: str, device: str = "cpu"):
-    """(net, TrainConfig) from a training checkpoint (``runs/NAME/ckpt.pt``)."""
+    """(net, TrainConfig) from a training checkpoint (``runs/NAME/ckpt.pt``) or a weights
+    file (``learn.weights``)."""
     if not os.path.exists(checkpoint):
         raise ConfigError(f"no such checkpoint: {checkpoint}")
+    if weights.is_weights_file(checkpoint):
+        payload = weights.read(checkpoint, device)
+        net = build_net(payload["net_config"])
+        net.load_state_dict(payload["net"])
+        return net.to(device).eval(), from_dict(payload["config"], checkpoint)
     try:
         ck = read_checkpoint(checkpoint, map_location=device)
     except Exception as e:  # a truncated or foreign file
@@ -36,7 +43,8 @@ def load_player(checkpoint: str, device: str = "cpu"):
 
 
 class RLAgent(PlannerAgent):
-    """``checkpoint``: a training checkpoint; or pass ``net`` and ``search`` directly.
+    """``checkpoint``: a training checkpoint or weights file (default: the weights that ship
+    with the package, ``learn.weights.DEFAULT``); or pass ``net`` and ``search`` directly.
 
     Under execution noise the search re-ranks its best candidates by noisy replays
     (``ninepool_ti.agents.planner.for_noise``), as ``mcts`` does. ``batch_size``,
@@ -62,7 +70,11 @@ class RLAgent(PlannerAgent):
     ):
         if net is None:
             if checkpoint is None:
-                raise ConfigError("the rl agent needs --checkpoint runs/NAME/ckpt.pt")
+                checkpoint = weights.DEFAULT
+                if not os.path.exists(checkpoint):
+                    raise ConfigError(
+                        "no shipped weights in this install: give --checkpoint runs/NAME/ckpt.pt"
+                    )
             net, cfg = load_player(checkpoint, device)
             search = search or cfg.search
             max_macros = cfg.selfplay.max_macros

@@ -248,10 +248,18 @@ def add_eval(sub) -> None:
     )
     e.add_argument("--games", type=_positive, default=200, help="games to play (200)")
     e.add_argument("--seed", type=int, default=0, help="seed: the same seed replays the same games")
-    e.add_argument("--noise", default="none", help="execution noise: none, fastfiz, fastfiz*0.5")
+    e.add_argument(
+        "--noise",
+        default="fastfiz",
+        help="execution noise of the shots: fastfiz (default, the computer-pool tournaments'), "
+        "none, fastfiz*0.5",
+    )
     e.add_argument("--json", help="write the summary JSON here (and a PNG beside it)")
     e.add_argument("--png", help="write the distribution plot here")
-    e.add_argument("--checkpoint", help="checkpoint for the rl agent")
+    e.add_argument(
+        "--checkpoint",
+        help="rl only: a training checkpoint or weights file (default: the shipped weights)",
+    )
     e.add_argument("--table", choices=["9ft", "7ft"], default="9ft")
     e.add_argument("--arch", choices=["cpu", "cuda"], help="Taichi backend")
     e.add_argument("--quiet", action="store_true", help="no progress bar")
@@ -266,13 +274,18 @@ def add_play(sub) -> None:
     )
     pl.add_argument("--agent", default="greedy", help="as for eval: a name, options after ':'")
     pl.add_argument("--seed", type=int, default=0)
-    pl.add_argument("--noise", default="none")
+    pl.add_argument(
+        "--noise", default="fastfiz", help="execution noise: fastfiz (default), none, fastfiz*0.5"
+    )
     pl.add_argument("--output", required=True, help="game.gif or game.mp4")
     pl.add_argument(
         "--mode", choices=["fps", "event"], default="fps", help="a frame per time step or per event"
     )
     pl.add_argument("--fps", type=_positive, default=20)
-    pl.add_argument("--checkpoint", help="checkpoint for the rl agent")
+    pl.add_argument(
+        "--checkpoint",
+        help="rl only: a training checkpoint or weights file (default: the shipped weights)",
+    )
     pl.add_argument("--table", choices=["9ft", "7ft"], default="9ft")
     pl.add_argument("--arch", choices=["cpu", "cuda"], help="Taichi backend")
 

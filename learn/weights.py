@@ -1,0 +1,140 @@
+"""The weights that ship with the package, and how a training checkpoint becomes them.
+
+A weights file holds only what playing needs: the online network's parameters, its
+``NetConfig``, the training config (the player's search, Omega(s) size and sweeps) and a
+``provenance`` record (config, commit, games, tuples, Adam steps, the evaluation that measured
+it). ``ninepool eval/play --agent rl`` load ``DEFAULT`` when no ``--checkpoint`` is given.
+
+    python -m learn.weights runs/reference/ckpt.pt learn/weights/cpu_fastfiz.pt \\
+        --eval runs/reference/compare.json --commit $(git rev-parse --short HEAD)
+"""
+
+from __future__ import annotations
+
+import argparse
+import hashlib
+import io
+import json
+import os
+import sys
+import tempfile
+
+import torch
+
+from ninepool_ti import ConfigError
+
+WEIGHTS_FORMAT = "ninepool-weights-1"
+#: The reference run's weights (configs/reference.yaml; provenance inside the file and in
+#: ``weights/cpu_fastfiz.json``).
+DEFAULT = os.path.join(os.path.dirname(os.path.abspath(__file__)), "weights", "cpu_fastfiz.pt")
+
+
+def _digest(state: dict) -> str:
+    """SHA-256 of the parameters (names, shapes and bytes, in name order)."""
+    h = hashlib.sha256()
+    for name in sorted(state):
+        t = state[name].detach().cpu().contiguous()
+        h.update(name.encode())
+        h.update(str(tuple(t.shape)).encode())
+        h.update(t.numpy().tobytes())
+    return h.hexdigest()
+
+
+def export(checkpoint: str, out: str, provenance: dict) -> dict:
+    """Write the weights file ``out`` from a training checkpoint; returns its provenance
+    (``provenance`` plus the run's counters and the parameters' SHA-256)."""
+    from learn.learner import read_checkpoint
+
+    ck = read_checkpoint(checkpoint)
+    state = {k: v.float() for k, v in ck["learner"]["net"].items()}
+    counters = dict(ck["extra"].get("counters", {}))
+    replay = ck["extra"].get("replay") or {}
+    if "total_added" in replay:
+        counters["tuples"] = int(replay["total_added"])
+    prov = {
+        **provenance,
+        "checkpoint": os.path.basename(checkpoint),
+        "adam_steps": int(ck["learner"]["steps"]),
+        "counters": counters,
+        "sha256": _digest(state),
+    }
+    payload = {
+        "format": WEIGHTS_FORMAT,
+        "net": state,
+        "net_config": ck["net_config"],
+        "config": ck["extra"]["config"],
+        "provenance": prov,
+    }
+    buf = io.BytesIO()
+    torch.save(payload, buf)
+    folder = os.path.dirname(os.path.abspath(out))
+    os.makedirs(folder, exist_ok=True)
+    fd, tmp = tempfile.mkstemp(prefix=".weights-", dir=folder)
+    try:
+        with os.fdopen(fd, "wb") as f:
+            f.write(buf.getvalue())
+        os.chmod(tmp, 0o644)
+        os.replace(tmp, out)
+    except BaseException:
+        if os.path.exists(tmp):
+            os.remove(tmp)
+        raise
+    return prov
+
+
+def read(path: str, device: str = "cpu") -> dict:
+    """The payload of a weights file, its parameters checked against the stored SHA-256."""
+    if not os.path.exists(path):
+        raise ConfigError(f"no such weights file: {path}")
+    try:
+        payload = torch.load(path, map_location=device, weights_only=True)
+    except Exception as e:  # a truncated or foreign file
+        raise ConfigError(f"cannot read weights {path}: {e}") from None
+    if not isinstance(payload, dict) or payload.get("format") != WEIGHTS_FORMAT:
+        raise ConfigError(f"{path} is not a {WEIGHTS_FORMAT} file")
+    if _digest(payload["net"]) != payload["provenance"].get("sha256"):
+        raise ConfigError(f"{path} is damaged: its parameters do not match their SHA-256")
+    return payload
+
+
+def is_weights_file(path: str) -> bool:
+    """True if ``path`` is a weights file rather than a training checkpoint."""
+    try:
+        payload = torch.load(path, map_location="cpu", weights_only=True)
+    except Exception:
+        return False
+    return isinstance(payload, dict) and payload.get("format") == WEIGHTS_FORMAT
+
+
+def main(argv=None) -> int:
+    ap = argparse.ArgumentParser(
+        prog="python -m learn.weights",
+        description="write a weights file (what `--agent rl` loads) from a training checkpoint",
+    )
+    ap.add_argument("checkpoint", help="runs/NAME/ckpt.pt")
+    ap.add_argument("out", help="the weights file to write (.pt)")
+    ap.add_argument("--eval", help="a benchmarks/compare_agents.py JSON to record")
+    ap.add_argument("--commit", default="", help="the commit the run was trained at")
+    ap.add_argument("--note", default="", help="a free-text line for the provenance")
+    args = ap.parse_args(argv)
+    try:
+        prov = {"commit": args.commit, "note": args.note}
+        if args.eval:
+            with open(args.eval) as f:
+                ev = json.load(f)
+            for row in ev.get("agents", []):  # the per-game outcomes stay in the JSON
+                row.pop("run_out", None)
+            prov["evaluation"] = ev
+        prov = export(args.checkpoint, args.out, prov)
+    except (ConfigError, OSError, ValueError) as e:
+        print(f"error: {e}", file=sys.stderr)
+        return 2
+    side = os.path.splitext(args.out)[0] + ".json"
+    with open(side, "w") as f:
+        json.dump(prov, f, indent=1)
+    print(f"wrote {args.out} ({os.path.getsize(args.out) / 1e6:.1f} MB) and {side}")
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())

@@ -1,0 +1,83 @@
+"""Weights files: a checkpoint becomes the few-MB file that ships, which plays as the
+checkpoint does, refuses damage, and is what ``--agent rl`` loads by default."""
+
+import json
+import os
+from pathlib import Path
+
+import numpy as np
+import pytest
+import torch
+
+from learn import config as C
+from learn import weights
+from learn.agent import RLAgent, load_player
+from learn.train import train
+from ninepool_ti import ConfigError
+from ninepool_ti.game import play_run
+
+SMOKE = Path(__file__).resolve().parents[2] / "configs" / "smoke.yaml"
+
+
+@pytest.fixture(scope="module")
+def ckpt(tmp_path_factory):
+    d = tmp_path_factory.mktemp("w")
+    cfg = C.load(str(SMOKE))
+    cfg.train.iterations = 2
+    train(cfg, str(d), progress=False, final_eval=False)
+    return d / "ckpt.pt"
+
+
+def test_exported_weights_hold_the_checkpoints_net_and_play_the_same_games(ckpt, tmp_path):
+    out = tmp_path / "w.pt"
+    ev = tmp_path / "ev.json"
+    ev.write_text(json.dumps({"games": 2, "agents": [{"agent": "rl", "run_out": [True, False]}]}))
+    assert weights.main([str(ckpt), str(out), "--eval", str(ev), "--commit", "abc"]) == 0
+    assert os.stat(out).st_mode & 0o044 == 0o044  # readable by others
+    prov = json.loads((tmp_path / "w.json").read_text())
+    assert prov["commit"] == "abc" and prov["adam_steps"] > 0
+    assert "run_out" not in prov["evaluation"]["agents"][0]  # per-game lists stay out
+    net_a, cfg_a = load_player(str(ckpt))
+    net_b, cfg_b = load_player(str(out))
+    assert cfg_a.to_dict() == cfg_b.to_dict()
+    for (ka, va), (kb, vb) in zip(net_a.state_dict().items(), net_b.state_dict().items()):
+        assert ka == kb and torch.equal(va, vb)
+    # The same player: the same games, shot for shot, under noise.
+    a = RLAgent(checkpoint=str(ckpt), noise="fastfiz")
+    b = RLAgent(checkpoint=str(out), noise="fastfiz")
+    assert a.config.robust > 0  # plans for the noise
+    for g in range(2):
+        ra = play_run(a, g, 11, "fastfiz", keep=True)
+        rb = play_run(b, g, 11, "fastfiz", keep=True)
+        assert ra.shots == rb.shots
+        for x, y in zip(ra.records, rb.records):
+            np.testing.assert_array_equal(x.action, y.action)
+
+
+def test_a_damaged_or_foreign_weights_file_is_refused_in_one_line(ckpt, tmp_path):
+    out = tmp_path / "w.pt"
+    weights.export(str(ckpt), str(out), {})
+    payload = torch.load(out, weights_only=True)
+    name = next(iter(payload["net"]))
+    payload["net"][name].view(-1)[0] += 1.0  # one changed parameter
+    torch.save(payload, tmp_path / "bad.pt")
+    with pytest.raises(ConfigError, match="damaged"):
+        load_player(str(tmp_path / "bad.pt"))
+    (tmp_path / "junk.pt").write_bytes(b"not a torch file")
+    with pytest.raises(ConfigError):
+        weights.read(str(tmp_path / "junk.pt"))
+    assert weights.main([str(tmp_path / "missing.pt"), str(tmp_path / "x.pt")]) == 2
+    assert not (tmp_path / "x.pt").exists()
+
+
+def test_rl_without_a_checkpoint_plays_the_shipped_weights():
+    assert os.path.getsize(weights.DEFAULT) < 8e6  # a few MB
+    payload = weights.read(weights.DEFAULT)
+    prov = payload["provenance"]
+    for key in ("commit", "adam_steps", "counters", "evaluation", "sha256"):
+        assert key in prov, key
+    assert prov["counters"]["games"] > 0 and prov["counters"]["tuples"] > 0
+    agent = RLAgent(noise="fastfiz")
+    assert agent.config.robust > 0
+    r = play_run(agent, 0, 3, "fastfiz")
+    assert r.shots >= 1
