@@ -10,7 +10,13 @@ intervals wider than the gap; a paired test on 1,000 games can tell them apart.
 
 An agent is a registered name, optionally with options (``ninepool_ti.agents.parse_spec``):
 ``greedy:sweep=true,top=8``.
-The first agent is compared with each of the others. Prints a table and writes JSON.
+The first agent is compared with each of the others: the games only one of them ran out
+(exact McNemar) and the ratio of their run-out rates with a paired bootstrap interval (games
+resampled together). Prints a table, writes JSON (per-game outcomes included) and, with
+``--png``, the paper's Fig. 6: the distribution of balls pocketed in a row, agents side by side.
+
+    python benchmarks/compare_agents.py --agents rl mcts greedy --games 1000 --seed 2026 \
+        --json compare.json --png compare.png
 """
 
 from __future__ import annotations
@@ -32,6 +38,50 @@ def mcnemar(a, b):
     return only_a, only_b, p
 
 
+def ratio_ci(a, b, draws: int = 4000, seed: int = 0):
+    """(rate(a) / rate(b), 95% paired bootstrap interval): the same resampled games for both."""
+    a, b = np.asarray(a, float), np.asarray(b, float)
+    rng = np.random.default_rng(seed)
+    idx = rng.integers(0, len(a), size=(draws, len(a)))
+    ra, rb = a[idx].mean(1), b[idx].mean(1)
+    ok = rb > 0
+    ratios = ra[ok] / rb[ok]
+    point = a.mean() / b.mean() if b.mean() > 0 else float("inf")
+    if not ok.any():
+        return point, (float("nan"), float("nan"))
+    lo, hi = np.quantile(ratios, [0.025, 0.975])
+    return float(point), (float(lo), float(hi))
+
+
+def fig6(rows, games: int, title: str, path: str) -> None:
+    """Grouped bars: the share of games with k balls pocketed in a row (0..8) and run-outs."""
+    import matplotlib  # heavy: only with --png
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt  # heavy: only with --png
+
+    labels = [str(k) for k in range(9)] + ["run out"]
+    fig, ax = plt.subplots(figsize=(9, 4.2), dpi=120)
+    width = 0.8 / len(rows)
+    for j, r in enumerate(rows):
+        counts = np.zeros(10)
+        for pocketed, out in zip(r["pocketed"], r["run_out"]):
+            counts[9 if out else min(pocketed, 8)] += 1
+        x = np.arange(10) + (j - (len(rows) - 1) / 2) * width
+        ax.bar(
+            x, 100 * counts / games, width, label=f"{r['agent']}: run-out {r['run_out_rate']:.1%}"
+        )
+    ax.set_xticks(np.arange(10), labels)
+    ax.set_xlabel("balls pocketed in a row (the shooter's run after the break)")
+    ax.set_ylabel("% of games")
+    ax.set_title(title)
+    ax.legend(loc="upper center")
+    ax.grid(axis="y", alpha=0.3)
+    fig.tight_layout()
+    fig.savefig(path)
+    plt.close(fig)
+
+
 def main():
     ap = argparse.ArgumentParser(
         description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter
@@ -41,6 +91,7 @@ def main():
     ap.add_argument("--seed", type=int, default=7)
     ap.add_argument("--noise", default="fastfiz", help="none, fastfiz, fastfiz*0.5")
     ap.add_argument("--json")
+    ap.add_argument("--png", help="the Fig. 6 distribution of balls in a row")
     args = ap.parse_args()
     if len(args.agents) < 2 or args.games < 1:
         raise SystemExit("give at least two agents and a positive number of games")
@@ -56,11 +107,12 @@ def main():
     rows = []
     for spec in args.agents:
         agent = make_agent(spec, noise=noise)  # the planners plan for the noise
-        out, dts = [], []
+        out, dts, pocketed = [], [], []
         t = time.perf_counter()
         for g in tqdm(range(args.games), desc=spec, unit="game", leave=False):
             r = play_run(agent, g, args.seed, noise, table)
             out.append(bool(r.run_out))
+            pocketed.append(int(r.pocketed))
             dts += r.decision_s
         k = int(sum(out))
         rows.append(
@@ -71,6 +123,7 @@ def main():
                 mean_decision_ms=1e3 * float(np.mean(dts)) if dts else 0.0,
                 wall_s=time.perf_counter() - t,
                 run_out=out,
+                pocketed=pocketed,
             )
         )
     print(f"{args.games} games, seed {args.seed}, noise {args.noise}")
@@ -84,6 +137,7 @@ def main():
     tests = []
     for r in rows[1:]:
         only_a, only_b, p = mcnemar(rows[0]["run_out"], r["run_out"])
+        ratio, (lo, hi) = ratio_ci(rows[0]["run_out"], r["run_out"])
         tests.append(
             dict(
                 first=rows[0]["agent"],
@@ -91,11 +145,13 @@ def main():
                 only_first=only_a,
                 only_other=only_b,
                 p_value=p,
+                ratio=ratio,
+                ratio_ci95=[lo, hi],
             )
         )
         print(
             f"{rows[0]['agent']} vs {r['agent']}: only the first ran out {only_a} games, only "
-            f"the other {only_b}; exact McNemar p = {p:.2g}"
+            f"the other {only_b}; exact McNemar p = {p:.2g}; ratio {ratio:.2f} [{lo:.2f}, {hi:.2f}]"
         )
     write_json(
         args.json,
@@ -107,6 +163,13 @@ def main():
             "paired_tests": tests,
         },
     )
+    if args.png:
+        fig6(
+            rows,
+            args.games,
+            f"{args.games} paired games, seed {args.seed}, noise {args.noise}",
+            args.png,
+        )
 
 
 if __name__ == "__main__":

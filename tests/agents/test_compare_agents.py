@@ -20,3 +20,15 @@ def test_mcnemar_counts_discordant_games_and_gives_the_exact_binomial_p():
     assert mcnemar([1, 0], [1, 0])[2] == 1.0  # no discordant game: no evidence
     # 20 games only the first ran out, none only the second: p = 2 / 2^20.
     assert mcnemar([1] * 20, [0] * 20)[2] == pytest.approx(2.0**-19)
+
+
+def test_the_paired_ratio_interval_covers_the_ratio_and_narrows_with_games():
+    from compare_agents import ratio_ci
+
+    a = [1, 0, 0, 1] * 50  # 50%
+    b = [1, 0, 0, 0] * 50  # 25%, always a subset of a's run-outs
+    r, (lo, hi) = ratio_ci(a, b)
+    assert r == pytest.approx(2.0) and lo < 2.0 < hi and lo > 1.3
+    r4, (lo4, hi4) = ratio_ci(a * 4, b * 4)
+    assert hi4 - lo4 < hi - lo
+    assert ratio_ci([0, 1], [0, 0])[0] == float("inf")
