@@ -122,9 +122,10 @@ def cmd_play(args) -> int:
     table = make_table(args.table)
     agent = _make_agent(args)
     r = play_run(agent, 0, args.seed, args.noise, table, keep=True)
-    render_game(r.records, table, args.output, mode=args.mode, fps=args.fps)
+    names = (args.agent,)  # the run-out protocol has one player
+    render_game(r.records, table, args.output, mode=args.mode, fps=args.fps, names=names)
     png = os.path.splitext(args.output)[0] + ".png"
-    game_picture(r.records, table, png)
+    game_picture(r.records, table, png, names=names)
     what = "ran out" if r.run_out else f"pocketed {r.pocketed} then missed"
     print(f"{args.agent}: {what} in {r.shots} shot(s); wrote {args.output} and {png}")
     return 0

@@ -15,7 +15,7 @@ from pathlib import Path
 
 ROOT = Path(__file__).resolve().parents[1]
 PACKAGES = ("ninepool_ti", "learn", "search")
-HEAVY = {"torch", "ray", "matplotlib", "PIL", "tqdm", "cv2", "filterpy"}
+HEAVY = {"torch", "ray", "matplotlib", "PIL", "tqdm", "cv2", "filterpy", "av"}
 # What each room of ninepool_ti may import from the project (besides itself and errors).
 ALLOWED = {
     "physics": {"physics"},
