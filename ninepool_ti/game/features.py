@@ -41,7 +41,7 @@ from ninepool_ti.errors import InputError, NinepoolError
 from ninepool_ti.game.omega.geometry import pocket_targets
 from ninepool_ti.physics.kernels import layout as L
 from ninepool_ti.physics.params import DEFAULT
-from ninepool_ti.physics.table import Table, make_table
+from ninepool_ti.physics.table import POCKET_IDS, Table, make_table
 
 H, W = 125, 62
 PLANE_NAMES = (
@@ -52,7 +52,7 @@ PLANE_NAMES = (
     "next ball 3",
     "all balls",
     "aiming path",
-    "9 to pockets",
+    "9-ball to pockets",
     "cushions",
     "pockets",
 )
@@ -337,6 +337,7 @@ def features(balls, on_table, macros_per_state, table: Table | None = None, out=
 
 # ----- picture --------------------------------------------------------------------------------
 SHEET_SCALE = 3
+SHEET_TITLE = 26  # pixels of title strip above the panels (names the macro drawn)
 SHEET_LABEL = 18  # pixels of label strip above each panel
 SHEET_PAD = 6
 
@@ -344,41 +345,42 @@ SHEET_PAD = 6
 def sheet_size(scale: int = SHEET_SCALE) -> tuple:
     """(height, width) in pixels of a ``feature_sheet`` picture."""
     ph, pw = H * scale + SHEET_LABEL, W * scale
-    return 2 * ph + 3 * SHEET_PAD, 5 * pw + 6 * SHEET_PAD
+    return SHEET_TITLE + 2 * ph + 3 * SHEET_PAD, 5 * pw + 6 * SHEET_PAD
 
 
-def sheet_image(planes: np.ndarray, scale: int = SHEET_SCALE) -> np.ndarray:
-    """BGR uint8 picture of ten planes [10, H, W]: a 2 x 5 grid of labelled panels."""
+def _label(img, s: str, org, scale: float):
+    cv2.putText(img, s, org, cv2.FONT_HERSHEY_SIMPLEX, scale, (255, 255, 255), 1, cv2.LINE_AA)
+
+
+def sheet_image(
+    planes: np.ndarray, scale: int = SHEET_SCALE, title: str = "", path_name: str = ""
+) -> np.ndarray:
+    """BGR uint8 picture of ten planes [10, H, W]: ``title`` above a 2 x 5 grid of panels,
+    each labelled "index: name" (the aiming path's with ``path_name`` too)."""
     planes = np.asarray(planes, dtype=np.float32)
     if planes.shape != (N_PLANES, H, W):
         raise InputError(f"planes must have shape [10, {H}, {W}], got {planes.shape}")
     hh, ww = sheet_size(scale)
     img = np.full((hh, ww, 3), 60, np.uint8)
     ph, pw = H * scale + SHEET_LABEL, W * scale
+    if title:
+        _label(img, title, (SHEET_PAD, SHEET_TITLE - 6), 0.55)
     for i, name in enumerate(PLANE_NAMES):
-        r0 = SHEET_PAD + (i // 5) * (ph + SHEET_PAD)
+        r0 = SHEET_TITLE + SHEET_PAD + (i // 5) * (ph + SHEET_PAD)
         c0 = SHEET_PAD + (i % 5) * (pw + SHEET_PAD)
         g = np.round(np.clip(planes[i], 0, 1) * 255).astype(np.uint8)
         g = cv2.resize(g, (pw, H * scale), interpolation=cv2.INTER_NEAREST)
         img[r0 + SHEET_LABEL : r0 + ph, c0 : c0 + pw] = g[..., None]
-        label = f"{i} {name}"
-        cv2.putText(
-            img,
-            label,
-            (c0 + 2, r0 + 13),
-            cv2.FONT_HERSHEY_SIMPLEX,
-            0.4,
-            (255, 255, 255),
-            1,
-            cv2.LINE_AA,
-        )
+        label = f"{i}: {name}" + (f" ({path_name})" if i == P_PATH and path_name else "")
+        _label(img, label, (c0 + 2, r0 + 13), 0.4)
     return img
 
 
 def feature_sheet(balls, on_table, macro, table: Table | None = None, path_png=None):
     """Draw the ten planes of one state and macro (or None: plane 6 empty) as a labelled
-    2 x 5 sheet like the paper's Fig. 1, each panel scaled x3; write it to ``path_png`` if
-    given. Returns the BGR image (``sheet_size()`` pixels)."""
+    2 x 5 sheet like the paper's Fig. 1, each panel scaled x3, under a title naming the macro
+    of plane 6; write it to ``path_png`` if given. Returns the BGR image (``sheet_size()``
+    pixels)."""
     balls = np.asarray(balls, dtype=np.float64)
     on = np.asarray(on_table)
     if balls.shape != (L.NB, 2) or on.shape != (L.NB,):
@@ -389,7 +391,15 @@ def feature_sheet(balls, on_table, macro, table: Table | None = None, path_png=N
     planes = state_planes(balls[None], on[None], table)[0]
     if macro is not None:
         planes[P_PATH] = macro_planes([macro], table)[0]
-    img = sheet_image(planes)
+        goal = (
+            f"the {macro.target} to pocket {POCKET_IDS[macro.pocket]}"
+            if macro.pocket >= 0
+            else f"a safe hit on the {macro.target}"
+        )
+        title = f"plane 6 shows macro {macro.name}: {goal}"
+    else:
+        title = "no macro: plane 6 is empty"
+    img = sheet_image(planes, title=title, path_name=macro.name if macro is not None else "")
     if path_png is not None and not cv2.imwrite(str(path_png), img):
         raise NinepoolError(f"could not write image {str(path_png)!r}")
     return img

@@ -270,7 +270,10 @@ def test_feature_sheet_png(tmp_path):
     assert h >= 2 * 3 * F.H and w >= 5 * 3 * F.W
     # The cue-ball panel (top left) shows a bright disc; the panels differ.
     panel = back[
-        F.SHEET_PAD + F.SHEET_LABEL : F.SHEET_PAD + F.SHEET_LABEL + 3 * F.H,
+        F.SHEET_TITLE + F.SHEET_PAD + F.SHEET_LABEL : F.SHEET_TITLE
+        + F.SHEET_PAD
+        + F.SHEET_LABEL
+        + 3 * F.H,
         F.SHEET_PAD : F.SHEET_PAD + 3 * F.W,
     ]
     assert panel.max() > 200 and (panel > 100).mean() < 0.01
