@@ -1,5 +1,12 @@
-"""Pictures of a run: the loss curves (the paper's Fig. 3) with a Kalman-filter trend and a
-convergence estimate, and the action distributions of self-play (Fig. 4)."""
+"""Pictures of a run: the loss curves (the paper's Fig. 3) with a Kalman-smoothed trend and a
+convergence estimate, and the action distributions of self-play (Fig. 4).
+
+The trend is a local linear trend model (level and slope, each a random walk) whose three
+noise variances are fitted to each loss series by maximum likelihood, then smoothed with the
+Rauch-Tung-Striebel smoother (Durbin & Koopman, "Time Series Analysis by State Space
+Methods", 2nd ed. 2012, S3.2.1 and S4.4). A fixed, tiny slope noise (the earlier choice) made
+the trend a near straight line that kept falling after the loss had levelled off, below every
+sample; fitted noise lets the slope change as fast as the data show it does."""
 
 from __future__ import annotations
 
@@ -10,38 +17,114 @@ import numpy as np
 
 from ninepool_ti import POCKET_IDS, make_table
 
+# Grid of noise ratios tried by the maximum-likelihood fit (variances over the observation
+# variance): level noise q_level (0 = a smooth trend) and slope noise q_slope.
+Q_LEVEL_GRID = np.concatenate([[0.0], np.logspace(-5, 1, 13)])
+Q_SLOPE_GRID = np.logspace(-8, 0, 17)
+DIFFUSE = 1e7  # prior variance of the first level and slope, in observation variances
 
-def kalman_trend(y: np.ndarray, q: float = 1e-5, r: float | None = None):
-    """Local-linear-trend Kalman filter (level, slope) over a noisy series (filterpy).
 
-    Returns (level [n], slope [n]). ``r`` defaults to the series' variance of first
-    differences (measurement noise); ``q`` scales the process noise relative to it."""
-    from filterpy.kalman import KalmanFilter  # heavy (scipy): loaded only to draw
+def _llt_filter(z: np.ndarray, q_level, q_slope, keep: bool = False):
+    """Kalman filter of the local linear trend model (Durbin & Koopman 2012, S3.2.1)
 
+        z_t = mu_t + eps_t,  mu_{t+1} = mu_t + nu_t + xi_t,  nu_{t+1} = nu_t + zeta_t,
+
+    with Var(xi) = q_level s2 and Var(zeta) = q_slope s2 for an observation variance s2,
+    run for G candidate pairs at once (``q_level``, ``q_slope`` [G]) in units of s2, from a
+    nearly diffuse start. NaN observations are missing (no update).
+
+    Returns the concentrated log-likelihood [G] (s2 replaced by its estimate, the first two
+    innovations left out: D&K S2.10, S7.2) and the estimate of s2 [G]; with ``keep`` (G = 1)
+    also the filtered and predicted states and covariances, for the smoother."""
+    q_level = np.atleast_1d(np.asarray(q_level, dtype=float))
+    q_slope = np.atleast_1d(np.asarray(q_slope, dtype=float))
+    g = len(q_level)
+    first = np.flatnonzero(np.isfinite(z))[0]
+    a0, a1 = np.full(g, z[first]), np.zeros(g)  # predicted level, slope
+    p11, p12, p22 = np.full(g, DIFFUSE), np.zeros(g), np.full(g, DIFFUSE)
+    ssq, logdet, used = np.zeros(g), np.zeros(g), 0
+    n = len(z)
+    if keep:
+        pred = np.empty((n, 5))  # a0, a1, p11, p12, p22 before the update at t
+        filt = np.empty((n, 5))  # after it
+    for t in range(n):
+        if keep:
+            pred[t] = a0[0], a1[0], p11[0], p12[0], p22[0]
+        if np.isfinite(z[t]):
+            f = p11 + 1.0
+            v = z[t] - a0
+            k0, k1 = p11 / f, p12 / f
+            a0, a1 = a0 + k0 * v, a1 + k1 * v
+            p11, p12, p22 = p11 - k0 * p11, p12 - k0 * p12, p22 - k1 * p12
+            used += 1
+            if used > 2:
+                ssq += v * v / f
+                logdet += np.log(f)
+        if keep:
+            filt[t] = a0[0], a1[0], p11[0], p12[0], p22[0]
+        a0 = a0 + a1
+        p11, p12, p22 = p11 + 2 * p12 + p22 + q_level, p12 + p22, p22 + q_slope
+    m = max(used - 2, 1)
+    s2 = np.maximum(ssq / m, 1e-300)
+    loglik = -0.5 * (m * np.log(s2) + logdet)
+    return (loglik, s2, pred, filt) if keep else (loglik, s2)
+
+
+def _rts_smooth(pred: np.ndarray, filt: np.ndarray):
+    """Rauch-Tung-Striebel smoother over the kept filter states: smoothed level, slope [n]."""
+    n = len(filt)
+    lvl, slp = np.empty(n), np.empty(n)
+    lvl[-1], slp[-1] = filt[-1, 0], filt[-1, 1]
+    for t in range(n - 2, -1, -1):
+        f0, f1, f11, f12, f22 = filt[t]
+        p0, p1, p11, p12, p22 = pred[t + 1]
+        # C = P_f T' P_p^-1 with T = [[1, 1], [0, 1]].
+        m11, m12, m21, m22 = f11 + f12, f12, f12 + f22, f22
+        det = p11 * p22 - p12 * p12
+        i11, i12, i22 = p22 / det, -p12 / det, p11 / det
+        c11, c12 = m11 * i11 + m12 * i12, m11 * i12 + m12 * i22
+        c21, c22 = m21 * i11 + m22 * i12, m21 * i12 + m22 * i22
+        d0, d1 = lvl[t + 1] - p0, slp[t + 1] - p1
+        lvl[t], slp[t] = f0 + c11 * d0 + c12 * d1, f1 + c21 * d0 + c22 * d1
+    return lvl, slp
+
+
+def trend_noise(y: np.ndarray) -> tuple:
+    """The local linear trend's noise fitted to ``y`` by maximum likelihood over a grid of
+    ratios: (observation variance, level variance, slope variance), in y's units squared."""
+    y = np.asarray(y, dtype=float)
+    scale = float(np.nanstd(y)) or 1.0
+    z = (y - np.nanmean(y)) / scale
+    ql, qs = (g.ravel() for g in np.meshgrid(Q_LEVEL_GRID, Q_SLOPE_GRID))
+    loglik, s2 = _llt_filter(z, ql, qs)
+    best = int(np.argmax(loglik))
+    s2 = float(s2[best]) * scale**2
+    return s2, float(ql[best]) * s2, float(qs[best]) * s2
+
+
+def kalman_trend(y: np.ndarray):
+    """The trend of a noisy series: level [n] and slope [n] (per sample) of a local linear
+    trend model whose noise is fitted to the series (``trend_noise``), smoothed over the
+    whole series (Rauch-Tung-Striebel), so the level follows the data without lag or bias;
+    its last value is the filtered estimate at the end. NaN samples are treated as missing.
+    A series with fewer than 3 finite samples or no variation is its own trend."""
     y = np.asarray(y, dtype=float)
     n = len(y)
-    if n == 0:
-        return y, y
-    kf = KalmanFilter(dim_x=2, dim_z=1)
-    kf.F = np.array([[1.0, 1.0], [0.0, 1.0]])
-    kf.H = np.array([[1.0, 0.0]])
-    var = float(np.var(np.diff(y))) if n > 2 else 1.0
-    var = var if var > 0 else 1e-12
-    kf.R *= var if r is None else r
-    kf.Q = np.array([[0.25, 0.5], [0.5, 1.0]]) * q * var
-    kf.x = np.array([[y[0]], [0.0]])
-    kf.P *= var * 10
-    level, slope = np.zeros(n), np.zeros(n)
-    for i, z in enumerate(y):
-        kf.predict()
-        kf.update(z)
-        level[i], slope[i] = kf.x[0, 0], kf.x[1, 0]
-    return level, slope
+    finite = np.isfinite(y)
+    if finite.sum() < 3 or np.nanmax(y) == np.nanmin(y):
+        return y.copy(), np.zeros(n)
+    s2, v_level, v_slope = trend_noise(y)
+    scale = float(np.nanstd(y))
+    mid = float(np.nanmean(y))
+    z = (y - mid) / scale
+    _, _, pred, filt = _llt_filter(z, [v_level / s2], [v_slope / s2], keep=True)
+    lvl, slp = _rts_smooth(pred, filt)
+    return mid + scale * lvl, scale * slp
 
 
 def convergence_step(level: np.ndarray, frac: float = 0.1):
     """First index after which the trend stays within ``frac`` of its total change from its
-    final value (the median of its last tenth): where 90% of the decrease is done for good.
+    final value (the median of its last tenth): where 90% of the change is done for good.
     None for a series too short to tell."""
     level = np.asarray(level, dtype=float)
     n = len(level)
@@ -63,39 +146,49 @@ def _rows(path):
         return [json.loads(x) for x in f if x.strip()]
 
 
+# One notation for the losses, as in learner.py: l = (l_A + l_a) / 2.
+LOSS_NAMES = {"loss_total": "l", "loss_q": "l_A", "loss_pi": "l_a"}
+LOSS_COLOURS = {"loss_total": "C0", "loss_q": "C1", "loss_pi": "C2"}
+
+
 def plot_losses(rows: list, path: str):
+    """Fig. 3: each loss per iteration (faint), its Kalman trend and, where the trend has
+    settled, a dotted line at the step where 90% of its change was done (``convergence_step``).
+    Returns {loss key: {"final_trend", "converged_at_update"}}."""
     import matplotlib  # heavy: loaded only to draw
 
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt  # heavy: loaded only to draw
 
     rows = [r for r in rows if "losses/loss_total" in r]
-    fig, axes = plt.subplots(1, 2, figsize=(10, 3.6), dpi=110)
+    fig, axes = plt.subplots(1, 2, figsize=(11, 4.0), dpi=110)
     info = {}
     if rows:
         x = np.array([r["updates"] for r in rows])
         for ax, keys in ((axes[0], ["loss_total"]), (axes[1], ["loss_q", "loss_pi"])):
             for k in keys:
-                y = np.array([r[f"losses/{k}"] for r in rows])
+                name, colour = LOSS_NAMES[k], LOSS_COLOURS[k]
+                y = np.array([r[f"losses/{k}"] for r in rows], dtype=float)
                 lvl, _ = kalman_trend(y)
                 conv = convergence_step(lvl)
-                ax.plot(
-                    x,
-                    y,
-                    alpha=0.35,
-                    label=f"l_{k.split('_')[1]}" if k != "loss_total" else "l_total",
-                )
-                ax.plot(x, lvl, lw=2, label=f"{k} trend (Kalman)")
+                ax.plot(x, y, color=colour, alpha=0.35, lw=1, label=f"{name} per iteration")
+                ax.plot(x, lvl, color=colour, lw=2, label=f"{name} trend (Kalman)")
                 if conv is not None:
-                    ax.axvline(x[conv], ls=":", c="grey")
+                    ax.axvline(
+                        x[conv],
+                        ls=":",
+                        c=colour,
+                        label=f"{name}: 90% of its change done at step {int(x[conv])}",
+                    )
                 info[k] = {
                     "final_trend": float(lvl[-1]),
                     "converged_at_update": None if conv is None else int(x[conv]),
                 }
             ax.set_xlabel("Adam steps")
-            ax.legend(fontsize=7)
-    axes[0].set_title("total loss (l_A + l_a) / 2")
-    axes[1].set_title("components: Q loss l_A, micro loss l_a")
+            ax.set_ylabel("loss")
+            ax.legend(fontsize=7, loc="best")
+    axes[0].set_title("total loss l = (l_A + l_a) / 2")
+    axes[1].set_title("Q loss l_A and micro loss l_a")
     fig.tight_layout()
     fig.savefig(path)
     plt.close(fig)
@@ -103,39 +196,50 @@ def plot_losses(rows: list, path: str):
 
 
 def plot_actions(shots: list, path: str, table=None):
-    """Fig. 4: pocket id, dpsi, V0, a, b, distance to the ball on, cue-ball heat map."""
+    """Fig. 4: counts of self-play shots by pocket, dpsi, V0, a, b, distance to the ball on,
+    where the cue ball stood (a heat map of the table, foot rail at the top) and reward."""
     import matplotlib  # heavy: loaded only to draw
 
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt  # heavy: loaded only to draw
+    from matplotlib.ticker import MaxNLocator  # heavy: loaded only to draw
 
     table = table or make_table("9ft")
-    fig, axes = plt.subplots(2, 4, figsize=(12, 5.5), dpi=100)
+    fig, axes = plt.subplots(2, 4, figsize=(13, 6.2), dpi=100)
     ax = axes.ravel()
     if shots:
         pk = [s["pocket"] for s in shots]
         ax[0].bar(range(7), [pk.count(i) for i in range(6)] + [pk.count(-1)])
         ax[0].set_xticks(range(7), list(POCKET_IDS) + ["safe"])
+        ax[0].set_xlabel("pocket of the macro (safe: none)")
         ax[0].set_title("pocket")
-        for i, (k, t) in enumerate(
+        for i, (k, t, unit) in enumerate(
             (
-                ("dpsi", "dpsi (deg)"),
-                ("V0", "V0 (m/s)"),
-                ("a", "a (R)"),
-                ("b", "b (R)"),
-                ("dist", "distance to ball on (m)"),
+                ("dpsi", "aim correction dpsi", "dpsi (deg)"),
+                ("V0", "cue speed V0", "V0 (m/s)"),
+                ("a", "side offset a", "a (ball radii, + left)"),
+                ("b", "height offset b", "b (ball radii, + top)"),
+                ("dist", "distance to the ball on", "distance (m)"),
             )
         ):
             ax[i + 1].hist([s[k] for s in shots], bins=30)
             ax[i + 1].set_title(t)
+            ax[i + 1].set_xlabel(unit)
         xy = np.array([s["cue"] for s in shots])
         h = ax[6].hist2d(xy[:, 0], xy[:, 1], bins=(10, 20), range=[[0, table.w], [0, table.l]])
-        fig.colorbar(h[3], ax=ax[6])
+        cb = fig.colorbar(h[3], ax=ax[6], ticks=MaxNLocator(integer=True))
+        cb.set_label("shots")
         ax[6].set_aspect("equal")
         ax[6].set_title("cue ball before the shot")
+        ax[6].set_xlabel("x (m)")
+        ax[6].set_ylabel("y (m, foot rail at the top)")
         r = [s["reward"] for s in shots]
         ax[7].bar(["-1", "0", "1"], [r.count(-1.0), r.count(0.0), r.count(1.0)])
         ax[7].set_title("reward")
+        ax[7].set_xlabel("reward (-1 miss or foul, 0 pot, 1 the 9)")
+        for a in ax[[0, 1, 2, 3, 4, 5, 7]]:
+            a.set_ylabel("shots")
+            a.yaxis.set_major_locator(MaxNLocator(integer=True))
     fig.suptitle(f"self-play actions ({len(shots)} shots)")
     fig.tight_layout()
     fig.savefig(path)
