@@ -6,14 +6,15 @@ import numpy as np
 
 
 def plot_hist(summaries: list, path: str, title: str | None = None):
-    """The paper's Fig. 6: distribution of balls pocketed in a row, one bar group per agent."""
+    """The paper's Fig. 6: distribution of balls pocketed in a row, one bar group per agent.
+    The legend (run-out rate, its 95% interval, games) sits below the axes, clear of the bars."""
     import matplotlib  # heavy: loaded only to draw
 
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt  # heavy: loaded only to draw
 
-    fig, ax = plt.subplots(figsize=(7, 3.6), dpi=120)
     k = len(summaries)
+    fig, ax = plt.subplots(figsize=(7, 3.8 + 0.2 * k), dpi=120)
     w = 0.8 / max(k, 1)
     x = np.arange(10)
     for i, s in enumerate(summaries):
@@ -29,7 +30,7 @@ def plot_hist(summaries: list, path: str, title: str | None = None):
     ax.set_xlabel("object balls pocketed in a row after the break")
     ax.set_ylabel("share of games")
     ax.set_title(title or "Run-out protocol")
-    ax.legend(fontsize=7)
+    ax.legend(fontsize=8, loc="upper center", bbox_to_anchor=(0.5, -0.2), frameon=False)
     fig.tight_layout()
     fig.savefig(path)
     plt.close(fig)
