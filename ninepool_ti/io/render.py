@@ -229,7 +229,7 @@ def draw_polyline(img, p, colour, thickness=1, dashed=False, dash: int = 6):
 SHOT_LEGEND = (
     ("ball", START_ALPHA, "start"),
     ("ball", 1.0, "at rest"),
-    ("line", BALL_COLOURS[0], "path"),
+    ("line", BALL_COLOURS[0], "paths"),
 )
 
 
