@@ -4,9 +4,10 @@ convergence estimate, and the action distributions of self-play (Fig. 4).
 The trend is a local linear trend model (level and slope, each a random walk) whose three
 noise variances are fitted to each loss series by maximum likelihood, then smoothed with the
 Rauch-Tung-Striebel smoother (Durbin & Koopman, "Time Series Analysis by State Space
-Methods", 2nd ed. 2012, S3.2.1 and S4.4). A fixed, tiny slope noise (the earlier choice) made
-the trend a near straight line that kept falling after the loss had levelled off, below every
-sample; fitted noise lets the slope change as fast as the data show it does."""
+Methods", 2nd ed. 2012, S3.2.1 and S4.4), filterpy's KalmanFilter and rts_smoother. A fixed,
+tiny slope noise (the earlier choice) made the trend a near straight line that kept falling
+after the loss had levelled off, below every sample; fitted noise lets the slope change as
+fast as the data show it does."""
 
 from __future__ import annotations
 
@@ -24,7 +25,7 @@ Q_SLOPE_GRID = np.logspace(-8, 0, 17)
 DIFFUSE = 1e7  # prior variance of the first level and slope, in observation variances
 
 
-def _llt_filter(z: np.ndarray, q_level, q_slope, keep: bool = False):
+def _llt_filter(z: np.ndarray, q_level, q_slope):
     """Kalman filter of the local linear trend model (Durbin & Koopman 2012, S3.2.1)
 
         z_t = mu_t + eps_t,  mu_{t+1} = mu_t + nu_t + xi_t,  nu_{t+1} = nu_t + zeta_t,
@@ -34,8 +35,9 @@ def _llt_filter(z: np.ndarray, q_level, q_slope, keep: bool = False):
     nearly diffuse start. NaN observations are missing (no update).
 
     Returns the concentrated log-likelihood [G] (s2 replaced by its estimate, the first two
-    innovations left out: D&K S2.10, S7.2) and the estimate of s2 [G]; with ``keep`` (G = 1)
-    also the filtered and predicted states and covariances, for the smoother."""
+    innovations left out: D&K S2.10, S7.2) and the estimate of s2 [G]: the likelihood of all
+    candidates in one vectorised pass (the trend itself is then filtered and smoothed with
+    filterpy's KalmanFilter and RTS smoother)."""
     q_level = np.atleast_1d(np.asarray(q_level, dtype=float))
     q_slope = np.atleast_1d(np.asarray(q_slope, dtype=float))
     g = len(q_level)
@@ -44,12 +46,7 @@ def _llt_filter(z: np.ndarray, q_level, q_slope, keep: bool = False):
     p11, p12, p22 = np.full(g, DIFFUSE), np.zeros(g), np.full(g, DIFFUSE)
     ssq, logdet, used = np.zeros(g), np.zeros(g), 0
     n = len(z)
-    if keep:
-        pred = np.empty((n, 5))  # a0, a1, p11, p12, p22 before the update at t
-        filt = np.empty((n, 5))  # after it
     for t in range(n):
-        if keep:
-            pred[t] = a0[0], a1[0], p11[0], p12[0], p22[0]
         if np.isfinite(z[t]):
             f = p11 + 1.0
             v = z[t] - a0
@@ -60,33 +57,12 @@ def _llt_filter(z: np.ndarray, q_level, q_slope, keep: bool = False):
             if used > 2:
                 ssq += v * v / f
                 logdet += np.log(f)
-        if keep:
-            filt[t] = a0[0], a1[0], p11[0], p12[0], p22[0]
         a0 = a0 + a1
         p11, p12, p22 = p11 + 2 * p12 + p22 + q_level, p12 + p22, p22 + q_slope
     m = max(used - 2, 1)
     s2 = np.maximum(ssq / m, 1e-300)
     loglik = -0.5 * (m * np.log(s2) + logdet)
-    return (loglik, s2, pred, filt) if keep else (loglik, s2)
-
-
-def _rts_smooth(pred: np.ndarray, filt: np.ndarray):
-    """Rauch-Tung-Striebel smoother over the kept filter states: smoothed level, slope [n]."""
-    n = len(filt)
-    lvl, slp = np.empty(n), np.empty(n)
-    lvl[-1], slp[-1] = filt[-1, 0], filt[-1, 1]
-    for t in range(n - 2, -1, -1):
-        f0, f1, f11, f12, f22 = filt[t]
-        p0, p1, p11, p12, p22 = pred[t + 1]
-        # C = P_f T' P_p^-1 with T = [[1, 1], [0, 1]].
-        m11, m12, m21, m22 = f11 + f12, f12, f12 + f22, f22
-        det = p11 * p22 - p12 * p12
-        i11, i12, i22 = p22 / det, -p12 / det, p11 / det
-        c11, c12 = m11 * i11 + m12 * i12, m11 * i12 + m12 * i22
-        c21, c22 = m21 * i11 + m22 * i12, m21 * i12 + m22 * i22
-        d0, d1 = lvl[t + 1] - p0, slp[t + 1] - p1
-        lvl[t], slp[t] = f0 + c11 * d0 + c12 * d1, f1 + c21 * d0 + c22 * d1
-    return lvl, slp
+    return loglik, s2
 
 
 def trend_noise(y: np.ndarray) -> tuple:
@@ -117,9 +93,19 @@ def kalman_trend(y: np.ndarray):
     scale = float(np.nanstd(y))
     mid = float(np.nanmean(y))
     z = (y - mid) / scale
-    _, _, pred, filt = _llt_filter(z, [v_level / s2], [v_slope / s2], keep=True)
-    lvl, slp = _rts_smooth(pred, filt)
-    return mid + scale * lvl, scale * slp
+    from filterpy.kalman import KalmanFilter  # heavy: only when a run is plotted
+
+    kf = KalmanFilter(dim_x=2, dim_z=1)
+    kf.F = np.array([[1.0, 1.0], [0.0, 1.0]])
+    kf.H = np.array([[1.0, 0.0]])
+    kf.R = np.array([[1.0]])
+    kf.Q = np.diag([v_level / s2, v_slope / s2])
+    kf.x = np.array([[z[np.flatnonzero(finite)[0]]], [0.0]])
+    kf.P = np.eye(2) * DIFFUSE
+    zs = [None if not np.isfinite(v) else np.array([[v]]) for v in z]  # None: missing
+    means, covs, _, _ = kf.batch_filter(zs)
+    smoothed, _, _, _ = kf.rts_smoother(means, covs)
+    return mid + scale * smoothed[:, 0, 0], scale * smoothed[:, 1, 0]
 
 
 def convergence_step(level: np.ndarray, frac: float = 0.1):
