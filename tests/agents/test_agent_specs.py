@@ -44,7 +44,18 @@ def test_eval_takes_a_spec_and_says_what_is_wrong(tmp_path, capsys):
     out = tmp_path / "e.json"
     code = main(["eval", "--agent", "greedy:top=2", "--games", "2", "--quiet", "--json", str(out)])
     assert code == 0 and out.exists()
-    assert "greedy:top=2 (none): run-out" in capsys.readouterr().out
+    assert "greedy:top=2 (fastfiz): run-out" in capsys.readouterr().out  # the default noise
     assert main(["eval", "--agent", "greedy:bogus=1", "--games", "1", "--quiet"]) == 2
     err = capsys.readouterr().err
     assert "no option 'bogus'" in err and "Traceback" not in err
+
+
+def test_planners_rerank_by_noisy_replays_only_under_noise():
+    from ninepool_ti.agents import for_noise
+    from search import SearchConfig
+
+    noisy = for_noise(SearchConfig(max_steps=40), "fastfiz")
+    assert (noisy.robust, noisy.robust_across_macros, noisy.max_steps) == (32, True, 40)
+    assert for_noise(SearchConfig(robust=5), "fastfiz").robust == 5  # an explicit choice holds
+    assert for_noise(SearchConfig(robust=5), None).robust == 0  # replays of an exact shot
+    assert for_noise(SearchConfig(robust=5), "none").robust == 0
