@@ -3,12 +3,16 @@
 
 from __future__ import annotations
 
+import errno
+import math
 import os
+import shutil
 import time
 
 from learn import config as C
+from learn.run import read_saved
 from learn.train import fresh_dir, train
-from ninepool_ti import ConfigError
+from ninepool_ti import ConfigError, NinepoolError
 from ninepool_ti.cli import command
 
 
@@ -22,11 +26,18 @@ def add_train(sub) -> None:
     )
     t.add_argument(
         "--config",
-        default="configs/cpu.yaml",
-        help="YAML config (configs/paper.yaml, cpu.yaml, smoke.yaml)",
+        help="a YAML config file, or the name of a shipped one: "
+        + ", ".join(C.shipped())
+        + " (default: cpu; with --resume: the run's own config.yaml)",
     )
     t.add_argument("--run-dir", help="run directory (default runs/NAME__SEED__TIME)")
-    t.add_argument("--resume", action="store_true", help="continue the run in --run-dir")
+    t.add_argument(
+        "--resume",
+        action="store_true",
+        help="continue the run in --run-dir; only "
+        + ", ".join(C.RESUMABLE)
+        + " may change (each change is recorded in config.yaml and metrics.jsonl)",
+    )
     t.add_argument(
         "--set",
         action="append",
@@ -58,30 +69,42 @@ def add_train(sub) -> None:
 
 
 def cmd_train(args) -> int:
-    cfg = C.load(args.config, args.set or ())
-    if args.time_budget is not None:
-        cfg.train.time_budget_s = args.time_budget
-    if args.iterations is not None:
-        cfg.train.iterations = args.iterations
-    _apply_backend(cfg, args)
+    _check_options(args)
+    if args.resume:
+        if not args.run_dir:
+            raise ConfigError("--resume needs --run-dir runs/NAME")
+        saved = read_saved(args.run_dir)  # checked before anything else runs
+        saved_cfg = C.from_dict(saved["extra"]["config"], os.path.join(args.run_dir, "ckpt.pt"))
+        cfg = _resume_config(args, saved_cfg)
+    else:
+        cfg = C.load(C.find(args.config or "cpu"), args.set or ())
+    _apply_options(cfg, args)
     run_dir = args.run_dir or os.path.join(
         "runs", f"{cfg.name}__{cfg.train.seed}__{time.strftime('%Y%m%d-%H%M%S')}"
     )
     if args.resume:
-        if not args.run_dir:
-            raise ConfigError("--resume needs --run-dir runs/NAME")
-        if "--config" not in args.argv:
-            cfg = C.load(os.path.join(run_dir, "config.yaml"), args.set or ())
-            _apply_backend(cfg, args)
+        C.resume_changes(saved_cfg, cfg)  # a key that may not change: refused now
+        if not os.access(run_dir, os.W_OK):
+            raise ConfigError(f"--resume: cannot write in {run_dir}")
     elif os.path.exists(os.path.join(run_dir, "ckpt.pt")) and not args.fresh:
         raise ConfigError(
             f"{run_dir} holds a run: pass --resume to continue or --fresh to start over"
         )
-    elif args.fresh:
+    elif os.path.exists(run_dir) and not os.path.isdir(run_dir):
+        raise ConfigError(f"--run-dir {run_dir} is a file, not a directory")
+    made = not args.resume and (args.fresh or not os.path.exists(run_dir))
+    if args.fresh:
         fresh_dir(run_dir)
-    summary = train(
-        cfg, run_dir, resume=args.resume, progress=not args.quiet, final_eval=not args.no_eval
-    )
+    try:
+        summary = train(
+            cfg, run_dir, resume=args.resume, progress=not args.quiet, final_eval=not args.no_eval
+        )
+    except (NinepoolError, OSError) as e:
+        if made and not os.path.exists(os.path.join(run_dir, "ckpt.pt")):
+            shutil.rmtree(run_dir, ignore_errors=True)  # nothing of a run was made
+        if isinstance(e, OSError) and e.errno in _DISK_ERRORS:
+            raise ConfigError(f"cannot write {e.filename or run_dir}: {e.strerror}") from None
+        raise
     ev = summary.get("eval")
     msg = (
         f"{summary['iterations']} iterations, {summary['games']} games, "
@@ -97,9 +120,43 @@ def cmd_train(args) -> int:
     return 0
 
 
-def _apply_backend(cfg, args):
-    """--backend / --address / --workers over the config's train.backend, train.address and
+# A full, read-only or forbidden disk: the user's to fix, said in one line.
+_DISK_ERRORS = (errno.ENOSPC, errno.EDQUOT, errno.EROFS, errno.EACCES, errno.EPERM, errno.EFBIG)
+
+
+def _check_options(args) -> None:
+    """The options that need no config, checked before anything is read or run."""
+    if args.iterations is not None and args.iterations < 1:
+        raise ConfigError(f"--iterations must be 1 or more, not {args.iterations}")
+    if args.time_budget is not None and not (
+        math.isfinite(args.time_budget) and args.time_budget >= 0
+    ):
+        raise ConfigError(f"--time-budget must be 0 (none) or more seconds, not {args.time_budget}")
+    if args.workers is not None and args.workers < 0:
+        raise ConfigError(f"--workers must be 0 or more, not {args.workers}")
+    if args.resume and args.fresh:
+        raise ConfigError("--resume continues the run in --run-dir, --fresh deletes it: pick one")
+
+
+def _resume_config(args, saved: C.TrainConfig) -> C.TrainConfig:
+    """The config a resumed run asks for: --config if given, else the run's config.yaml (the
+    checkpoint's config where the file is gone), with --set applied."""
+    if args.config:
+        return C.load(C.find(args.config), args.set or ())
+    path = os.path.join(args.run_dir, "config.yaml")
+    if os.path.exists(path):
+        return C.load(path, args.set or ())
+    return C.from_dict(C.apply_overrides(saved.to_dict(), args.set or ()), "--resume")
+
+
+def _apply_options(cfg, args):
+    """--iterations, --time-budget, --backend, --address and --workers over the config's
+    train.iterations, train.time_budget_s, train.backend, train.address and
     selfplay.workers."""
+    if args.iterations is not None:
+        cfg.train.iterations = args.iterations
+    if args.time_budget is not None:
+        cfg.train.time_budget_s = args.time_budget
     if args.backend:
         cfg.train.backend = args.backend
     if args.address is not None:
@@ -107,6 +164,4 @@ def _apply_backend(cfg, args):
             raise ConfigError("--address is for --backend ray")
         cfg.train.address = args.address
     if args.workers is not None:
-        if args.workers < 0:
-            raise ConfigError(f"--workers must be 0 or more, not {args.workers}")
         cfg.selfplay.workers = args.workers

@@ -2,19 +2,32 @@
 
 Sections: ``net`` (learn.nets.NetConfig), ``learner`` (learn.learner.LearnerConfig),
 ``search`` (search.SearchConfig), ``selfplay`` and ``train`` (below). A key the dataclasses do
-not know is an error naming it, so a typo never silently falls back to a default.
+not know is an error naming it, so a typo never silently falls back to a default; so is a value
+of the wrong type (an integer key given 2.5), a number out of its range (``RANGES``) or an
+unknown noise model, when the file is loaded, before any work.
+
+Configs ship with the package (the ``configs`` folder, installed as data): ``find("cpu")``
+resolves a name or a path, ``shipped()`` lists them. ``RESUMABLE`` names the keys a resumed
+run may change.
 """
 
 from __future__ import annotations
 
 import dataclasses
+import glob
+import importlib.util
+import math
+import os
+import typing
 from dataclasses import dataclass, field
 
+import numpy as np
 import yaml
 
-from learn.learner import LearnerConfig
+from learn.learner import LearnerConfig, atomic_write
 from learn.nets import NetConfig
-from ninepool_ti import ConfigError
+from ninepool_ti import ConfigError, get_noise
+from ninepool_ti.game.features import N_PLANES, H, W
 from search import SearchConfig
 
 
@@ -126,11 +139,133 @@ SECTIONS = {
 CHOICES = {"train": {"backend": ("local", "ray"), "device": ("auto", "cpu", "cuda")}}
 
 
+def _at_least(lo):
+    return (f">= {lo}", lambda v: v >= lo)
+
+
+_POSITIVE = ("> 0", lambda v: v > 0)
+_UNIT = ("in [0, 1]", lambda v: 0 <= v <= 1)
+_BETA = ("in [0, 1)", lambda v: 0 <= v < 1)
+
+# Allowed values of the numbers of the learn sections, checked when a config is loaded (a bad
+# value fails at once, not minutes into a run). A tuple's entries are checked one by one;
+# ``search`` checks its own ranges (search.SearchConfig).
+RANGES = {
+    "net.channels": _at_least(1),
+    "net.kernels": _at_least(1),
+    "net.strides": _at_least(1),
+    "net.dense": _at_least(1),
+    "net.q_residual_scale": _at_least(0),
+    "net.q_prior_sigma_deg": _POSITIVE,
+    "net.head_init_scale": _at_least(0),
+    "learner.lr": _POSITIVE,
+    "learner.betas": _BETA,
+    "learner.eps": _POSITIVE,
+    "learner.batch": _at_least(1),
+    "learner.gamma": _UNIT,
+    "learner.target_update": _at_least(0),
+    "learner.grad_clip": _POSITIVE,
+    "learner.max_next_macros": _at_least(1),
+    "selfplay.replay_tuples": _at_least(0),
+    "selfplay.workers": _at_least(0),
+    "selfplay.worker_cpus": _at_least(1),
+    "selfplay.worker_gpus": _at_least(0),
+    "selfplay.max_macros": _at_least(1),
+    "selfplay.games_per_iteration": _at_least(1),
+    "selfplay.max_shots": _at_least(1),
+    "selfplay.exploration_macro_eps": _UNIT,
+    "train.iterations": _at_least(1),
+    "train.time_budget_s": _at_least(0),
+    "train.updates_per_iteration": _at_least(0),
+    "train.warmup_tuples": _at_least(0),
+    "train.replay_capacity": _at_least(1),
+    "train.eval_every": _at_least(0),
+    "train.eval_games": _at_least(0),
+    "train.eval_seed": _at_least(0),
+    "train.checkpoint_every": _at_least(1),
+    "train.seed": _at_least(0),
+    "train.threads": _at_least(0),
+    "train.max_learner_restarts": _at_least(0),
+}
+
+
+def _coerce(key: str, hint, v, source: str):
+    """``v`` as the field's type ``hint`` (an int field takes 3 or 3.0, never 2.5; numbers
+    are finite; a tuple field takes a list), or a ConfigError naming ``key``."""
+    origin, args = typing.get_origin(hint), typing.get_args(hint)
+    if origin is typing.Union:
+        if v is None and type(None) in args:
+            return None
+        return _coerce(key, next(a for a in args if a is not type(None)), v, source)
+    if origin in (tuple, list):
+        if not isinstance(v, (list, tuple)):
+            raise ConfigError(f"{source}: {key} must be a list, got {v!r}")
+        if len(args) == 2 and args[1] is Ellipsis:
+            args = (args[0],) * len(v)
+        elif args and len(args) != len(v):
+            raise ConfigError(f"{source}: {key} needs {len(args)} values, got {v!r}")
+        return tuple(_coerce(f"{key}[{i}]", a, x, source) for i, (a, x) in enumerate(zip(args, v)))
+    if hint is bool:
+        if not isinstance(v, bool):
+            raise ConfigError(f"{source}: {key} must be true or false, got {v!r}")
+        return v
+    if hint in (int, float):
+        if isinstance(v, bool) or not isinstance(v, (int, float)):
+            raise ConfigError(f"{source}: {key} must be a number, got {v!r}")
+        if not math.isfinite(v):
+            raise ConfigError(f"{source}: {key} must be a finite number, got {v!r}")
+        if hint is int:
+            if v != int(v):
+                raise ConfigError(f"{source}: {key} must be a whole number, got {v!r}")
+            return int(v)
+        return float(v)
+    if hint is str and not isinstance(v, str):
+        raise ConfigError(f"{source}: {key} must be a string, got {v!r}")
+    return v
+
+
+def _check_range(key: str, v, source: str) -> None:
+    if key not in RANGES or v is None:
+        return
+    text, ok = RANGES[key]
+    for x in v if isinstance(v, tuple) else (v,):
+        if not ok(x):
+            raise ConfigError(f"{source}: {key} must be {text}, got {_show(v)}")
+
+
+def _show(v):
+    return list(v) if isinstance(v, tuple) else v
+
+
+def _check_noise(spec, source: str) -> None:
+    """``selfplay.noise`` must name a noise model with finite, non-negative spreads."""
+    try:
+        model = get_noise(spec)
+    except ConfigError as e:
+        raise ConfigError(f"{source}: selfplay.noise: {e}") from None
+    if not (np.all(np.isfinite(model.sigmas)) and np.all(model.sigmas >= 0)):
+        raise ConfigError(
+            f"{source}: selfplay.noise {spec!r} must scale the noise by a finite number >= 0"
+        )
+
+
+def _check_net(net: NetConfig, source: str) -> None:
+    """The net reads the planes the features draw."""
+    want = {"in_planes": N_PLANES, "height": H, "width": W}
+    for k, v in want.items():
+        if getattr(net, k) != v:
+            raise ConfigError(
+                f"{source}: net.{k} must be {v} (the feature planes are {N_PLANES} x {H} x {W}),"
+                f" got {getattr(net, k)}"
+            )
+
+
 def from_dict(d: dict, source: str = "config") -> TrainConfig:
-    """Build a TrainConfig, rejecting unknown sections and keys by name."""
+    """Build a TrainConfig, rejecting unknown sections and keys by name, values of the wrong
+    type and numbers out of range (``RANGES``), and an unknown noise model."""
     if not isinstance(d, dict):
         raise ConfigError(f"{source}: the top level must be a mapping of sections")
-    unknown = sorted(set(d) - set(SECTIONS) - {"name"})
+    unknown = sorted(set(d) - set(SECTIONS) - {"name"}, key=str)
     if unknown:
         raise ConfigError(f"{source}: unknown section(s) {unknown}; known: {sorted(SECTIONS)}")
     kw = {"name": str(d.get("name", "run"))}
@@ -139,44 +274,93 @@ def from_dict(d: dict, source: str = "config") -> TrainConfig:
         if not isinstance(vals, dict):
             raise ConfigError(f"{source}: section {sec!r} must be a mapping")
         fields = {f.name: f for f in dataclasses.fields(cls)}
-        bad = sorted(set(vals) - set(fields))
+        bad = sorted(set(vals) - set(fields), key=str)
         if bad:
             raise ConfigError(
                 f"{source}: unknown key {sec}.{bad[0]}"
                 + (f" (and {bad[1:]})" if bad[1:] else "")
                 + f"; known keys of {sec}: {sorted(fields)}"
             )
+        hints = typing.get_type_hints(cls)
         choices = CHOICES.get(sec, {})
+        clean = {}
         for k, v in vals.items():
-            default = fields[k].default
-            if isinstance(default, (int, float)) and not isinstance(default, bool):
-                if isinstance(v, bool) or not isinstance(v, (int, float)):
-                    raise ConfigError(f"{source}: {sec}.{k} must be a number, got {v!r}")
-            if isinstance(default, bool) and not isinstance(v, bool):
-                raise ConfigError(f"{source}: {sec}.{k} must be true or false, got {v!r}")
+            key = f"{sec}.{k}"
+            v = _coerce(key, hints.get(k), v, source)
             if k in choices and v not in choices[k]:
-                raise ConfigError(f"{source}: {sec}.{k} must be one of {choices[k]}, got {v!r}")
+                raise ConfigError(f"{source}: {key} must be one of {choices[k]}, got {v!r}")
+            _check_range(key, v, source)
+            clean[k] = v
         try:
-            kw[sec] = cls(**vals)
+            kw[sec] = cls(**clean)
         except (TypeError, ValueError) as e:
             raise ConfigError(f"{source}: section {sec}: {e}") from None
+    _check_net(kw["net"], source)
+    _check_noise(kw["selfplay"].noise, source)
     return TrainConfig(**kw)
+
+
+# --- where configs are found ------------------------------------------------------------------
+
+
+def shipped() -> dict:
+    """The configs shipped with ninepool, name -> path: the YAML files of the ``configs``
+    package (installed data), or of the ``configs`` folder beside ``learn`` in a source tree
+    whose editable install predates that package."""
+    folders = []
+    spec = importlib.util.find_spec("configs")
+    if spec is not None and spec.submodule_search_locations:
+        folders += list(spec.submodule_search_locations)
+    folders.append(os.path.join(os.path.dirname(os.path.dirname(__file__)), "configs"))
+    for folder in folders:
+        names = sorted(glob.glob(os.path.join(folder, "*.yaml")))
+        if names:
+            return {os.path.basename(p)[: -len(".yaml")]: p for p in names}
+    return {}
+
+
+def find(spec: str) -> str:
+    """The YAML file ``--config spec`` means: a file path, or the name of a shipped config
+    ("cpu", "cpu.yaml"). A directory or an unknown name is a ConfigError listing the names."""
+    names = shipped()
+    listing = ", ".join(names) or "none found"
+    if os.path.isdir(spec):
+        raise ConfigError(f"--config {spec} is a directory, not a YAML file (shipped: {listing})")
+    if os.path.isfile(spec):
+        return spec
+    name = spec[: -len(".yaml")] if spec.endswith(".yaml") else spec
+    if "/" not in spec and os.sep not in spec and name in names:
+        return names[name]
+    raise ConfigError(f"--config {spec}: no such file, nor a shipped config (shipped: {listing})")
 
 
 def load(path: str, overrides=()) -> TrainConfig:
     """A config file, with ``overrides`` ["section.key=value", ...] (values parsed as YAML)."""
     try:
-        with open(path) as f:
+        with open(path, encoding="utf-8") as f:
             d = yaml.safe_load(f) or {}
     except FileNotFoundError:
         raise ConfigError(f"no such config file: {path}") from None
+    except IsADirectoryError:
+        raise ConfigError(f"{path} is a directory, not a YAML config file") from None
+    except UnicodeDecodeError:
+        raise ConfigError(f"{path} is not a UTF-8 text file") from None
+    except OSError as e:
+        raise ConfigError(f"cannot read {path}: {e.strerror or e}") from None
     except yaml.YAMLError as e:
-        raise ConfigError(f"{path} is not valid YAML: {e}") from None
-    return from_dict(apply_overrides(d, overrides, path), path)
+        raise ConfigError(f"{path} is not valid YAML: {_one_line(e)}") from None
+    source = f"{path} with --set" if overrides else path
+    return from_dict(apply_overrides(d, overrides, path), source)
+
+
+def _one_line(e) -> str:
+    return " ".join(str(e).split())
 
 
 def apply_overrides(d: dict, overrides, source: str = "config") -> dict:
     """``d`` (a config as a dict) with ["section.key=value", ...] applied (values as YAML)."""
+    if not isinstance(d, dict):
+        raise ConfigError(f"{source}: the top level must be a mapping of sections")
     for item in overrides:
         key, sep, value = item.partition("=")
         sec, dot, name = key.partition(".")
@@ -184,10 +368,74 @@ def apply_overrides(d: dict, overrides, source: str = "config") -> dict:
             raise ConfigError(f"--set wants section.key=value, not {item!r}")
         if not isinstance(d.get(sec, {}), dict):
             raise ConfigError(f"{source}: section {sec!r} must be a mapping")
-        d.setdefault(sec, {})[name] = yaml.safe_load(value)
+        try:
+            parsed = yaml.safe_load(value)
+        except yaml.YAMLError:
+            raise ConfigError(f"--set {item}: the value is not valid YAML") from None
+        if d.get(sec) is None:
+            d[sec] = {}
+        d[sec][name] = parsed
     return d
 
 
-def dump(cfg: TrainConfig, path: str) -> None:
-    with open(path, "w") as f:
-        yaml.safe_dump(cfg.to_dict(), f, sort_keys=False)
+# --- what a resumed run may change ------------------------------------------------------------
+
+RESUMABLE = (
+    "name",
+    "train.iterations",
+    "train.time_budget_s",
+    "train.eval_every",
+    "train.eval_games",
+    "train.eval_seed",
+    "train.compare_mcts",
+    "train.checkpoint_every",
+    "train.device",
+    "train.threads",
+    "train.backend",
+    "train.address",
+    "train.max_learner_restarts",
+    "selfplay.workers",
+    "selfplay.worker_cpus",
+    "selfplay.worker_gpus",
+)
+"""Keys that ``--resume`` may change: when the run stops, its evaluation and checkpoint
+interval, and where it runs (game g stays a function of the seed, g and the weights). Every
+other key shapes the games, the replay or the updates, and keeps its value for the whole
+run."""
+
+
+def flat(cfg: TrainConfig) -> dict:
+    """{"name": ..., "section.key": value} (lists for tuples), the keys ``RESUMABLE`` names."""
+    out = {"name": cfg.name}
+    for sec, vals in cfg.to_dict().items():
+        if isinstance(vals, dict):
+            out.update({f"{sec}.{k}": _show(v) for k, v in vals.items()})
+    return out
+
+
+def resume_changes(saved: TrainConfig, wanted: TrainConfig) -> dict:
+    """{key: [saved value, wanted value]} for every key that differs, all of them in
+    ``RESUMABLE``; a ConfigError names the first key that may not change."""
+    a, b = flat(saved), flat(wanted)
+    changed = [k for k in b if a.get(k) != b[k]]
+    for k in changed:
+        if k not in RESUMABLE:
+            raise ConfigError(
+                f"--resume: {k} is {a.get(k)!r} in the run and {b[k]!r} now, and cannot change "
+                "in a resumed run (start a new one); a resume may change only "
+                + ", ".join(RESUMABLE)
+            )
+    return {k: [a.get(k), b[k]] for k in changed}
+
+
+def dump(cfg: TrainConfig, path: str, changes=()) -> None:
+    """Write ``cfg`` as YAML (atomically), headed by the changes resumed runs made
+    (``changes``: [{"iteration": n, "changes": {key: [old, new]}}, ...]) as comments."""
+    lines = []
+    if changes:
+        lines.append("# Changed by --resume (at iteration: key old -> new):")
+        for c in changes:
+            for k, (old, new) in c["changes"].items():
+                lines.append(f"#   {c['iteration']}: {k} {old!r} -> {new!r}")
+    text = "".join(x + "\n" for x in lines) + yaml.safe_dump(cfg.to_dict(), sort_keys=False)
+    atomic_write(path, text.encode())

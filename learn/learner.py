@@ -24,8 +24,11 @@ every ``target_update`` steps (0: bootstrap from the online net, as the paper wr
 
 from __future__ import annotations
 
+import contextlib
 import copy
 import dataclasses
+import hashlib
+import io
 import os
 import tempfile
 from dataclasses import dataclass
@@ -36,6 +39,7 @@ import torch
 
 from learn.nets import QPiNet, build_net, prior_q
 from learn.replay_buffer import Batch
+from ninepool_ti import ConfigError
 from ninepool_ti.game import macros_batch
 from ninepool_ti.game.features import N_PLANES, H, W, features
 from ninepool_ti.physics import Table, make_table
@@ -234,9 +238,7 @@ class Learner:
 
     def save_checkpoint(self, path, extra: Optional[dict] = None) -> None:
         """Write nets, optimizer, counters, both configs and ``extra`` (the caller's replay
-        state, RNG states, counters ...) with ``torch.save``, atomically: a temporary file in
-        the same folder, then ``os.replace``."""
-        path = os.fspath(path)
+        state, RNG states, counters ...) with ``write_checkpoint`` (checksummed, atomic)."""
         payload = {
             "format": CHECKPOINT_FORMAT,
             "learner": self.state_dict(),
@@ -244,18 +246,7 @@ class Learner:
             "learner_config": dataclasses.asdict(self.cfg),
             "extra": extra if extra is not None else {},
         }
-        folder = os.path.dirname(os.path.abspath(path))
-        fd, tmp = tempfile.mkstemp(prefix=".ckpt-", suffix=".tmp", dir=folder)
-        try:
-            with os.fdopen(fd, "wb") as f:
-                torch.save(payload, f)
-                f.flush()
-                os.fsync(f.fileno())
-            os.replace(tmp, path)
-        except BaseException:
-            if os.path.exists(tmp):
-                os.remove(tmp)
-            raise
+        write_checkpoint(path, payload)
 
     def load_checkpoint(self, path) -> dict:
         """Restore a ``save_checkpoint`` file into this learner; returns its ``extra``."""
@@ -264,14 +255,92 @@ class Learner:
         return payload["extra"]
 
 
+# A checkpoint file is one header line, then the ``torch.save`` bytes of the payload:
+#   ninepool-checkpoint 1 sha256=<hex digest of the payload bytes> bytes=<their number>
+# so that a flipped bit, a truncated copy or a foreign file is refused instead of loaded.
+_MAGIC = b"ninepool-checkpoint"
+
+
+def write_checkpoint(path, payload: dict) -> None:
+    """``payload`` into ``path`` with its SHA-256 and length in a header line, atomically
+    (``atomic_write``): a failed write leaves the previous checkpoint as it was."""
+    buf = io.BytesIO()
+    torch.save(payload, buf)
+    data = buf.getbuffer()
+    head = b"%s 1 sha256=%s bytes=%d\n" % (
+        _MAGIC,
+        hashlib.sha256(data).hexdigest().encode(),
+        len(data),
+    )
+    atomic_write(path, head, data)
+
+
 def read_checkpoint(path, map_location="cpu") -> dict:
     """The raw payload of a checkpoint: {"format", "learner", "net_config", "learner_config",
-    "extra"}. Uses ``torch.load(weights_only=False)`` (the extra holds numpy arrays): load only
-    files you wrote."""
-    payload = torch.load(os.fspath(path), map_location=map_location, weights_only=False)
+    "extra"}, after checking its length and checksum; a missing, truncated, damaged or foreign
+    file is a one-line ConfigError. (A checkpoint written before checksums, a bare
+    ``torch.save`` file, is read unchecked.) Uses ``torch.load(weights_only=False)`` (the
+    extra holds numpy arrays): load only files you wrote."""
+    path = os.fspath(path)
+    try:
+        with open(path, "rb") as f:
+            data = f.read()
+    except FileNotFoundError:
+        raise ConfigError(f"no such checkpoint: {path}") from None
+    except OSError as e:
+        raise ConfigError(f"cannot read checkpoint {path}: {e.strerror or e}") from None
+    if data.startswith(_MAGIC + b" "):
+        head, _, body = data.partition(b"\n")
+        fields = dict(x.split(b"=", 1) for x in head.split()[2:] if b"=" in x)
+        try:
+            digest, size = fields[b"sha256"].decode(), int(fields[b"bytes"])
+        except (KeyError, ValueError, UnicodeDecodeError):
+            raise ConfigError(f"checkpoint {path} is damaged: its header is unreadable") from None
+        if len(body) != size:
+            raise ConfigError(
+                f"checkpoint {path} is damaged: {len(body)} bytes where it wrote {size} "
+                "(truncated or appended to)"
+            )
+        if hashlib.sha256(body).hexdigest() != digest:
+            raise ConfigError(
+                f"checkpoint {path} is damaged: its SHA-256 does not match the one written "
+                "with it (a changed byte); it is not loaded"
+            )
+    elif data.startswith(b"PK"):
+        body = data  # a zip file of torch.save, from before checksums
+    else:
+        raise ConfigError(f"{path} is not a ninepool checkpoint")
+    try:
+        payload = torch.load(io.BytesIO(body), map_location=map_location, weights_only=False)
+    except Exception as e:  # a file from before checksums, damaged: torch says how
+        raise ConfigError(f"cannot read checkpoint {path}: {type(e).__name__}") from None
     if not isinstance(payload, dict) or payload.get("format") != CHECKPOINT_FORMAT:
-        raise ValueError(f"{path} is not a {CHECKPOINT_FORMAT} checkpoint")
+        raise ConfigError(f"{path} is not a {CHECKPOINT_FORMAT} checkpoint")
     return payload
+
+
+def atomic_write(path, *chunks) -> None:
+    """Write the bytes ``chunks`` to ``path`` atomically: a temporary file in the same folder,
+    flushed to disk, readable as the umask allows (not only by its owner), then
+    ``os.replace``. On any failure (a full or read-only disk) the temporary file is removed and
+    ``path`` keeps its previous content."""
+    path = os.fspath(path)
+    folder = os.path.dirname(os.path.abspath(path))
+    fd, tmp = tempfile.mkstemp(prefix=f".{os.path.basename(path)}-", suffix=".tmp", dir=folder)
+    try:
+        with os.fdopen(fd, "wb") as f:
+            for c in chunks:
+                f.write(c)
+            f.flush()
+            os.fsync(f.fileno())
+        mask = os.umask(0)
+        os.umask(mask)
+        os.chmod(tmp, 0o666 & ~mask)
+        os.replace(tmp, path)
+    except BaseException:
+        with contextlib.suppress(OSError):
+            os.remove(tmp)
+        raise
 
 
 def load_net(path, device="cpu", which: str = "net") -> QPiNet:

@@ -3,16 +3,21 @@ finish (last checkpoint, plots, final evaluation, ``summary.json``).
 
 A run directory holds ``config.yaml`` (resolved), ``metrics.jsonl`` (one row per iteration:
 losses/..., charts/...), TensorBoard events when ``tensorboard`` is installed, ``ckpt.pt``
-(nets, optimizer, replay, counters, RNG states; written atomically), ``shots.jsonl`` (every
-self-play shot, for the action plots) and the plots. Killed at any moment, ``--resume``
-restarts from the last checkpoint: the games after it are replayed exactly (game g is a
-function of the seed, g and the weights), so no game is lost and no tuple is counted twice.
+(nets, optimizer, replay, counters, RNG states; written atomically with a SHA-256),
+``shots.jsonl`` (every self-play shot, for the action plots) and the plots. Killed at any
+moment, ``--resume`` restarts from the last checkpoint: the games after it are replayed exactly
+(game g is a function of the seed, g and the weights), so no game is lost and no tuple is
+counted twice; the checkpoint records the bytes of each log that belong to it and the resume
+cuts the logs back to them, so no row is lost or written twice either. A resume may change the
+keys of ``config.RESUMABLE`` only; each change goes into ``config.yaml`` (as comments), the
+checkpoint, ``summary.json`` and the next row of ``metrics.jsonl`` (``config_changes``).
 """
 
 from __future__ import annotations
 
 import json
 import os
+import sys
 import time
 
 import numpy as np
@@ -20,7 +25,7 @@ import torch
 
 from learn import config as C
 from learn.agent import RLAgent
-from learn.learner import Learner, read_checkpoint
+from learn.learner import Learner, atomic_write, read_checkpoint
 from learn.nets import build_net
 from learn.plots import plot_run
 from learn.replay_buffer import ReplayBuffer
@@ -38,12 +43,22 @@ def _device(name: str) -> str:
     return name
 
 
-class Run:
-    """The state of a training run and its folder."""
+LOGS = ("metrics.jsonl", "shots.jsonl")
 
-    def __init__(self, cfg: C.TrainConfig, run_dir: str, resume: bool = False):
+
+def _say(msg: str) -> None:
+    print(f"ninepool train: {msg}", file=sys.stderr)
+
+
+class Run:
+    """The state of a training run and its folder.
+
+    ``log(message)`` receives what a resume did to the logs (default: one line on stderr)."""
+
+    def __init__(self, cfg: C.TrainConfig, run_dir: str, resume: bool = False, log=_say):
         self.cfg = cfg
         self.dir = run_dir
+        self.log = log
         tc = cfg.train
         if tc.threads:
             torch.set_num_threads(tc.threads)
@@ -58,13 +73,16 @@ class Run:
         self.run_outs = 0
         self.wall = 0.0
         self.history = []
+        self.saved = None  # iteration of the checkpoint on disk
+        self.config_changes = []  # [{"iteration", "changes"}] of every resume (config.yaml)
+        self.resumed = {}  # what the first row after a resume records
         self.ckpt = os.path.join(run_dir, "ckpt.pt")
         if resume:
             self._load()
         else:
             os.makedirs(run_dir, exist_ok=True)
             C.dump(cfg, os.path.join(run_dir, "config.yaml"))
-            for f in ("metrics.jsonl", "shots.jsonl"):
+            for f in LOGS:
                 open(os.path.join(run_dir, f), "w").close()
         self.tb = None
         try:
@@ -76,24 +94,38 @@ class Run:
 
     # --- checkpoints -------------------------------------------------------------------------
     def save(self):
+        """The checkpoint, atomically. It records how many bytes of each log belong to it, so
+        that the rows (written first) and the checkpoint form one commit: a resume cuts the
+        logs back to those sizes."""
         extra = {
             "config": self.cfg.to_dict(),
+            "config_changes": self.config_changes,
             "replay": self.replay.state_dict(),
             "rng": self.rng.bit_generator.state,
             "torch_rng": torch.get_rng_state(),
             "counters": dict(
                 iteration=self.iteration, games=self.games, run_outs=self.run_outs, wall=self.wall
             ),
+            "logs": {f: os.path.getsize(os.path.join(self.dir, f)) for f in LOGS},
         }
-        self.learner.save_checkpoint(self.ckpt, extra)
+        try:
+            self.learner.save_checkpoint(self.ckpt, extra)
+        except OSError as e:
+            raise self._write_error(self.ckpt, e) from None
+        self.saved = self.iteration
+
+    def _write_error(self, path: str, e: OSError) -> ConfigError:
+        kept = (
+            f"the checkpoint of iteration {self.saved} is kept, --resume goes on from it"
+            if self.saved is not None
+            else "no checkpoint was written yet"
+        )
+        return ConfigError(f"cannot write {path}: {e.strerror or e}; {kept}")
 
     def _load(self):
-        if not os.path.exists(self.ckpt):
-            raise ConfigError(f"--resume: no checkpoint in {self.dir}")
-        ck = read_checkpoint(self.ckpt, map_location=self.device)
+        ck = read_saved(self.dir, map_location=self.device)
         saved = C.from_dict(ck["extra"]["config"], self.ckpt)
-        if saved.net.to_dict() != self.cfg.net.to_dict():
-            raise ConfigError("--resume: the config's net differs from the checkpoint's")
+        changes = C.resume_changes(saved, self.cfg)
         self.learner.load_state_dict(ck["learner"])
         self.replay.load_state_dict(ck["extra"]["replay"])
         self.rng.bit_generator.state = ck["extra"]["rng"]
@@ -105,17 +137,65 @@ class Run:
             c["run_outs"],
             c["wall"],
         )
-        # Rows written after the checkpoint belong to iterations that will be replayed.
-        for f in ("metrics.jsonl", "shots.jsonl"):
+        self.saved = self.iteration
+        self.config_changes = list(ck["extra"].get("config_changes", []))
+        if changes:
+            self.config_changes.append({"iteration": self.iteration, "changes": changes})
+        self.resumed = {"resumed_from": self.iteration}
+        if changes:
+            self.resumed["config_changes"] = changes
+        try:
+            C.dump(self.cfg, os.path.join(self.dir, "config.yaml"), self.config_changes)
+            self._restore_logs(ck["extra"].get("logs"))
+        except OSError as e:
+            raise self._write_error(e.filename or self.dir, e) from None
+
+    def _restore_logs(self, sizes):
+        """Cut each log back to the checkpoint: rows written after it belong to iterations that
+        run again. ``sizes``: the bytes of each log the checkpoint recorded (None for a
+        checkpoint written before it did: then rows of later iterations and a torn last line
+        are dropped)."""
+        sizes = sizes or {}
+        for f in LOGS:
             path = os.path.join(self.dir, f)
+            data = b""
             if os.path.exists(path):
-                with open(path) as fh:
-                    rows = [json.loads(x) for x in fh if x.strip()]
-                keep = [r for r in rows if r.get("iteration", 0) <= self.iteration]
-                with open(path, "w") as fh:
-                    fh.writelines(json.dumps(r) + "\n" for r in keep)
+                with open(path, "rb") as fh:
+                    data = fh.read()
+            size = sizes.get(f)
+            # The checkpoint's rows are all there (they end in a newline): cut the rest.
+            whole = size is not None and len(data) >= size and data[:size].endswith(b"\n")
+            if whole or size == 0:
+                extra = data[size:]
+                if extra:
+                    os.truncate(path, size)
+                    n = extra.count(b"\n") + (not extra.endswith(b"\n"))
+                    torn = "" if extra.endswith(b"\n") else ", the last one torn"
+                    self.log(
+                        f"{f}: dropped {n} row(s) written after the checkpoint of iteration "
+                        f"{self.iteration}{torn} (those iterations run again)"
+                    )
                 if f == "metrics.jsonl":
-                    self.history = keep
+                    self.history = _parse_rows(path, data[:size])
+                continue
+            if size is not None:
+                self.log(
+                    f"{f} is not the {size} bytes the checkpoint of iteration {self.iteration} "
+                    f"counted ({len(data)} bytes): rows of earlier iterations may be missing"
+                )
+            if data and not data.endswith(b"\n"):
+                data = data[: data.rfind(b"\n") + 1]
+                self.log(f"{f}: dropped a torn last line")
+            rows = _parse_rows(path, data)
+            keep = [r for r in rows if r.get("iteration", 0) <= self.iteration]
+            if len(keep) < len(rows):
+                self.log(
+                    f"{f}: dropped {len(rows) - len(keep)} row(s) of iterations after "
+                    f"{self.iteration} (they run again)"
+                )
+            atomic_write(path, b"".join(json.dumps(r).encode() + b"\n" for r in keep))
+            if f == "metrics.jsonl":
+                self.history = keep
 
     # --- one iteration -----------------------------------------------------------------------
     def iterate(self, selfplay: SelfPlay) -> dict:
@@ -155,6 +235,9 @@ class Run:
         )
         row["time/selfplay_s"] = t_play
         row["time/learn_s"] = t_learn
+        if self.resumed:
+            row.update(self.resumed)
+            self.resumed = {}
         self._pending = (row, logs)
         return row
 
@@ -170,25 +253,54 @@ class Run:
         return row, self.games, self.run_outs
 
     def commit(self):
-        """Checkpoint first, then the rows: a crash between the two only loses rows that the
-        resumed run writes again."""
+        """The rows, then the checkpoint that counts them: a run killed between the two
+        resumes from the previous checkpoint and cuts the logs back to it (``_restore_logs``),
+        so no row is lost and none is written twice."""
         row, logs = self._pending
         tc = self.cfg.train
+        self._append("metrics.jsonl", [row])
+        it = self.iteration
+        shots = [{"iteration": it, "game": g.game_id, **s} for g in logs for s in g.shots]
+        self._append("shots.jsonl", shots)
         if self.iteration % max(tc.checkpoint_every, 1) == 0:
             self.save()
-        with open(os.path.join(self.dir, "metrics.jsonl"), "a") as f:
-            f.write(json.dumps(row) + "\n")
-        with open(os.path.join(self.dir, "shots.jsonl"), "a") as f:
-            for lg in logs:
-                for s in lg.shots:
-                    f.write(
-                        json.dumps({"iteration": self.iteration, "game": lg.game_id, **s}) + "\n"
-                    )
         self.history.append(row)
         if self.tb is not None:
             for k, v in row.items():
                 if "/" in k:
                     self.tb.add_scalar(k, v, self.iteration)
+
+    def _append(self, name: str, rows: list) -> None:
+        """Append JSON rows to a log and flush them to disk (before the checkpoint counts
+        them)."""
+        path = os.path.join(self.dir, name)
+        try:
+            with open(path, "ab") as f:
+                f.write(b"".join(json.dumps(r).encode() + b"\n" for r in rows))
+                f.flush()
+                os.fsync(f.fileno())
+        except OSError as e:
+            raise self._write_error(path, e) from None
+
+
+def _parse_rows(path: str, data: bytes) -> list:
+    rows = []
+    for i, line in enumerate(data.split(b"\n")):
+        if line.strip():
+            try:
+                rows.append(json.loads(line))
+            except ValueError:
+                msg = f"{path}: line {i + 1} is not a JSON row; the log is damaged"
+                raise ConfigError(msg) from None
+    return rows
+
+
+def read_saved(run_dir: str, map_location="cpu") -> dict:
+    """The checkpoint of a run directory (checked: ``read_checkpoint``), for ``--resume``."""
+    path = os.path.join(run_dir, "ckpt.pt")
+    if not os.path.exists(path):
+        raise ConfigError(f"--resume: no checkpoint in {run_dir}")
+    return read_checkpoint(path, map_location=map_location)
 
 
 def loop(cfg: C.TrainConfig, iteration: int, step, progress: bool, on_iteration, ctx):
@@ -253,11 +365,12 @@ def finish(run: Run, final_eval: bool, extra: dict | None = None) -> dict:
         "wall_s": run.wall,
         **(extra or {}),
     }
+    if run.config_changes:
+        summary["config_changes"] = run.config_changes
     summary["plots"] = plot_run(run.dir)
     if final_eval:
         summary["eval"] = _eval(run, tc.eval_games, "final")
-    with open(os.path.join(run.dir, "summary.json"), "w") as f:
-        json.dump(summary, f, indent=1)
+    _write_json(os.path.join(run.dir, "summary.json"), summary)
     if run.tb is not None:
         run.tb.close()
     return summary
@@ -285,11 +398,14 @@ def _eval(run: Run, games: int, tag: str) -> dict:
         )
         res["mcts"] = base
         shown.append(base)
-    with open(os.path.join(run.dir, f"eval_{tag}.json"), "w") as f:
-        json.dump(res, f, indent=1)
+    _write_json(os.path.join(run.dir, f"eval_{tag}.json"), res)
     plot_hist(
         shown,
         os.path.join(run.dir, f"eval_{tag}.png"),
         title=f"run-out protocol after {run.games} self-play games",
     )
     return res
+
+
+def _write_json(path: str, obj) -> None:
+    atomic_write(path, json.dumps(obj, indent=1).encode())

@@ -16,6 +16,7 @@ ray = pytest.importorskip("ray")
 
 from learn import config as C  # noqa: E402
 from learn import ray_backend  # noqa: E402
+from learn.learner import read_checkpoint  # noqa: E402
 from learn.nets import build_net  # noqa: E402
 from learn.selfplay import SelfPlay  # noqa: E402
 from learn.train import train  # noqa: E402
@@ -39,7 +40,7 @@ def _cfg(backend, workers=2, iterations=3):
 
 
 def _state(d):
-    ck = torch.load(Path(d) / "ckpt.pt", weights_only=False)
+    ck = read_checkpoint(Path(d) / "ckpt.pt")
     return ck, ck["extra"]["replay"]
 
 

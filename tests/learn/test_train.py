@@ -10,6 +10,7 @@ import pytest
 import torch
 
 from learn import config as C
+from learn.learner import read_checkpoint
 from learn.train import Run, train
 from ninepool_ti import ConfigError
 
@@ -84,7 +85,7 @@ def test_the_checkpoint_reloads_and_plays(smoke_run):
 
 
 def _state(d):
-    ck = torch.load(d / "ckpt.pt", weights_only=False)
+    ck = read_checkpoint(d / "ckpt.pt")
     rep = ck["extra"]["replay"]
     return ck, rep
 
