@@ -12,6 +12,8 @@ Protocol details the paper leaves open, fixed here:
   run ended (run-outs in bin 9, whatever the break dropped).
 Each game draws from its own generator seeded by (seed, game), so a run is reproducible and a
 game's result does not depend on which other games were played.
+A decision's time leaves out the Taichi kernels' compilation on their first launch in the
+process (``physics.runtime.compile_seconds``), so ``mean_decision_s`` is the steady cost.
 """
 
 from __future__ import annotations
@@ -24,6 +26,7 @@ import numpy as np
 from ninepool_ti.errors import InputError
 from ninepool_ti.game import rules
 from ninepool_ti.game.state import apply_verdict, new_game, place_cue_ball, play_shot
+from ninepool_ti.physics import runtime
 from ninepool_ti.physics.noise import noise_or_none
 from ninepool_ti.physics.params import DEFAULT
 from ninepool_ti.physics.table import Table, make_table
@@ -105,9 +108,10 @@ def play_run(
             break
         if state.ball_in_hand or not state.on_table[0]:
             state = place_cue_ball(state, agent.place(state, table, rng), table)
-        t = time.perf_counter()
+        t, warm = time.perf_counter(), runtime.compile_seconds()
         dec = agent.decide(state, table, rng)
-        out.decision_s.append(time.perf_counter() - t)
+        # Without the kernels' compilation in this decision (a process's first ones pay it).
+        out.decision_s.append(time.perf_counter() - t - (runtime.compile_seconds() - warm))
         try:
             nxt, rec = play_shot(
                 state,

@@ -6,13 +6,22 @@ fast_math off (on CUDA it makes f64 sqrt f32-precise).
 Environment: ``NINEPOOL_ARCH=cpu|cuda`` overrides the backend, ``NINEPOOL_FP=f32`` selects
 single precision for the whole process (benchmarks only), ``NINEPOOL_THREADS`` caps CPU
 threads and ``NINEPOOL_TI_CACHE`` moves the kernel cache.
+
+Taichi compiles a kernel on its first launch in a process: about 25 s for the physics on a
+cold offline cache, well under a second from the cache. Launches go through ``first_launch``,
+which says so on stderr before a compilation and counts the seconds of first launches
+(``compile_seconds``), so that timings can leave them out.
 """
 
 from __future__ import annotations
 
 import contextlib
+import glob
+import hashlib
 import io
 import os
+import sys
+import time
 import warnings
 
 # Before taichi is imported: no network version check, no OpenGL probe (it segfaults on
@@ -27,6 +36,11 @@ from ninepool_ti.errors import ConfigError  # noqa: E402
 from ninepool_ti.physics.kernels import layout  # noqa: E402
 
 _STATE = {"arch": None, "fp": None, "threads": None}
+
+COMPILE_NOTICE = "ninepool: compiling the Taichi kernels on first use (about 25 s, then cached)"
+_LAUNCHED = set()  # kernel variants launched in this process
+_FIRST = {"s": 0.0, "noticed": False}
+_SOURCES = {}  # folder -> hash of its .py files
 
 
 def init(arch: str | None = None, fp: str | None = None, threads: int | None = None) -> str:
@@ -100,3 +114,57 @@ def current() -> dict:
     """The arch, precision and CPU thread count in use (``arch``, ``fp``, ``threads``), or
     Nones before ``init``."""
     return dict(_STATE)
+
+
+@contextlib.contextmanager
+def first_launch(key, kernel=None):
+    """Wrap a kernel launch; ``key`` names the kernel variant (the kernel and its template
+    arguments), ``kernel`` is the kernel. The first launch of ``key`` in a process compiles it
+    or loads it from the offline cache; its seconds are added to ``compile_seconds()``. Where
+    no earlier process left a mark of it beside the offline cache (a stamp of the key, the
+    Taichi version, arch, precision and the kernel's sources), it compiles: one line on stderr
+    (``COMPILE_NOTICE``, once per process) says so before the wait. Taichi holds the GIL while
+    it compiles, so the line cannot wait to see that the launch is slow."""
+    if key in _LAUNCHED:
+        yield
+        return
+    stamp = _stamp(key, kernel)
+    if stamp is not None and not os.path.exists(stamp) and not _FIRST["noticed"]:
+        _FIRST["noticed"] = True
+        print(COMPILE_NOTICE, file=sys.stderr, flush=True)
+    t0 = time.perf_counter()
+    try:
+        yield
+    finally:
+        _LAUNCHED.add(key)
+        _FIRST["s"] += time.perf_counter() - t0
+    if stamp is not None:
+        with contextlib.suppress(OSError):  # a read-only cache: the line shows again next time
+            os.makedirs(os.path.dirname(stamp), exist_ok=True)
+            open(stamp, "w").close()
+
+
+def _stamp(key, kernel):
+    """The mark file of a compiled kernel variant, or None where it cannot be named."""
+    try:
+        cache = os.environ.get("NINEPOOL_TI_CACHE")
+        cache = cache or ti.lang.impl.current_cfg().offline_cache_file_path
+        h = hashlib.sha1(repr((key, ti.__version__, _STATE["arch"], _STATE["fp"])).encode())
+        if kernel is not None:
+            folder = os.path.dirname(sys.modules[kernel.__module__].__file__)
+            if folder not in _SOURCES:
+                src = hashlib.sha1()
+                for f in sorted(glob.glob(os.path.join(folder, "*.py"))):
+                    with open(f, "rb") as fh:
+                        src.update(fh.read())
+                _SOURCES[folder] = src.hexdigest()
+            h.update(_SOURCES[folder].encode())
+        return os.path.join(cache, "ninepool-compiled", h.hexdigest())
+    except Exception:  # no cache path, a module without a file: no notice
+        return None
+
+
+def compile_seconds() -> float:
+    """Seconds this process spent in first kernel launches (compilation, or loading from the
+    offline cache); a timing subtracts the growth of this number over its span."""
+    return _FIRST["s"]

@@ -209,22 +209,24 @@ def simulate_shots(
     env = table.kernel_env(params.pack, key=("physics", params)).astype(fp, copy=False)
     if n > 0:
         inp = np.concatenate([balls.reshape(n, 2 * L.NB), on_table, actions], axis=1).astype(fp)
-        simulate_kernel(
-            inp,
-            env,
-            bs,
-            bi,
-            bt,
-            pt,
-            o_i,
-            o_s,
-            o_f,
-            tr_t,
-            tr_s,
-            tr_e,
-            int(trace),
-            runtime.serial_launch(n, now),
-        )
+        serial = runtime.serial_launch(n, now)
+        with runtime.first_launch(("simulate", serial), simulate_kernel):
+            simulate_kernel(
+                inp,
+                env,
+                bs,
+                bi,
+                bt,
+                pt,
+                o_i,
+                o_s,
+                o_f,
+                tr_t,
+                tr_s,
+                tr_e,
+                int(trace),
+                serial,
+            )
     s = slice(0, n)
     tr = None
     if trace:

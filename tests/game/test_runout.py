@@ -74,3 +74,36 @@ def test_a_simulator_state_that_fails_validation_is_reported_as_our_bug(monkeypa
     monkeypatch.setattr(E, "play_shot", broken)
     with pytest.raises(RuntimeError, match=r"internal error in game 3 of seed 5, shot 0"):
         E.play_run(get_agent("greedy"), 3, 5)
+
+
+def test_mean_decision_s_leaves_out_the_kernels_compilation():
+    """A player whose first decision waits 0.6 s on a first kernel launch (standing in for
+    Taichi's compilation): the decision times leave that wait out."""
+    import time
+
+    from ninepool_ti.game.runout import play_run
+    from ninepool_ti.physics import runtime
+
+    class Compiling:
+        name = "compiling"
+
+        def __init__(self):
+            self.inner, self.calls = get_agent("greedy"), 0
+
+        def place(self, *a):
+            return self.inner.place(*a)
+
+        def decide(self, *a):
+            self.calls += 1
+            with runtime.first_launch(("test-decision-kernel", id(self))):
+                time.sleep(0.6)
+            return self.inner.decide(*a)
+
+    agent = Compiling()
+    before = runtime.compile_seconds()
+    r = play_run(agent, 0, 3)
+    assert agent.calls == len(r.decision_s) >= 1
+    assert runtime.compile_seconds() - before >= 0.6
+    assert max(r.decision_s) < 0.5
+    s = evaluate(Compiling(), games=2, seed=3, progress=False)
+    assert s["mean_decision_s"] < 0.5

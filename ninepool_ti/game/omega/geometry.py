@@ -353,7 +353,8 @@ def _macros_kernel(balls, on, table, R, kinds, max_per_state, lazy=False):
     if S:
         inp = np.concatenate([balls.reshape(S, 20), on, tb[:, None]], axis=1).astype(np.float64)
         serial = runtime.serial_launch(S, runtime.current(), K.SERIAL_MAX_STATES)
-        K.omega_kernel(np.ascontiguousarray(inp), env, out_k, serial)
+        with runtime.first_launch(("omega", serial), K.omega_kernel):
+            K.omega_kernel(np.ascontiguousarray(inp), env, out_k, serial)
     ok = out_k[:S, :, K.O_OK] > 0.5
     path = out_k[:S, :, K.O_PATH :].reshape(S, K.N_CAND, K.N_PATH, 2)
     # Feasible candidates in state-major, candidate order (the numpy code's append order).

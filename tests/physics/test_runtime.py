@@ -1,0 +1,54 @@
+"""The Taichi runtime says when it compiles (one line on stderr, before the wait) and counts the
+seconds of first launches, so that timings can leave compilation out."""
+
+import os
+import sys
+import time
+
+import numpy as np
+
+from ninepool_ti import make_table, new_game, simulate_shots
+from ninepool_ti.physics import runtime
+
+
+def _launch(key, seconds=0.0):
+    with runtime.first_launch(key, simulate_shots):
+        time.sleep(seconds)
+
+
+def test_a_first_compilation_is_said_once_on_stderr_and_marked(tmp_path, monkeypatch, capsys):
+    monkeypatch.setenv("NINEPOOL_TI_CACHE", str(tmp_path))
+    monkeypatch.setitem(runtime._FIRST, "noticed", False)
+    _launch(("test-kernel", 1))
+    _launch(("test-kernel", 2))  # another compilation in the same process: said once
+    _launch(("test-kernel", 1))
+    out, err = capsys.readouterr()
+    assert out == "" and err == runtime.COMPILE_NOTICE + "\n"
+    assert len(list((tmp_path / "ninepool-compiled").iterdir())) == 2
+    # A later process finds the marks (the kernels are in the offline cache): no line.
+    monkeypatch.setitem(runtime._FIRST, "noticed", False)
+    monkeypatch.setattr(runtime, "_LAUNCHED", set())
+    _launch(("test-kernel", 1))
+    assert capsys.readouterr().err == ""
+    # The kernel's sources are part of the mark: edited, it compiles again, and says so.
+    monkeypatch.setattr(runtime, "_LAUNCHED", set())
+    folder = os.path.dirname(sys.modules[simulate_shots.__module__].__file__)
+    monkeypatch.setitem(runtime._SOURCES, folder, "edited")
+    _launch(("test-kernel", 1))
+    assert capsys.readouterr().err == runtime.COMPILE_NOTICE + "\n"
+
+
+def test_only_first_launches_count_as_compilation(tmp_path, monkeypatch):
+    monkeypatch.setenv("NINEPOOL_TI_CACHE", str(tmp_path))
+    before = runtime.compile_seconds()
+    _launch(("test-slow", 0), 0.2)
+    first = runtime.compile_seconds() - before
+    _launch(("test-slow", 0), 0.2)
+    assert 0.2 <= first < 1.0 and runtime.compile_seconds() - before == first
+
+
+def test_the_physics_kernel_launches_through_first_launch():
+    table = make_table("9ft")
+    st = new_game(np.random.default_rng(0), table)
+    simulate_shots(st.balls[None], st.on_table[None], [[3.0, 90.0, 0.0, 0.0, 0.0]], table=table)
+    assert ("simulate", True) in runtime._LAUNCHED  # one shot runs serialised
