@@ -33,6 +33,8 @@ def load_player(checkpoint: str, device: str = "cpu"):
         return net.to(device).eval(), from_dict(payload["config"], checkpoint)
     try:
         ck = read_checkpoint(checkpoint, map_location=device)
+    except ConfigError:  # already one line naming the file
+        raise
     except Exception as e:  # a truncated or foreign file
         raise ConfigError(f"cannot read checkpoint {checkpoint}: {e}") from None
     cfg = from_dict(ck["extra"]["config"], checkpoint)
