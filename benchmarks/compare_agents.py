@@ -22,6 +22,7 @@ resampled together). Prints a table, writes JSON (per-game outcomes included) an
 from __future__ import annotations
 
 import argparse
+import json
 import math
 import time
 
@@ -46,7 +47,10 @@ def ratio_ci(a, b, draws: int = 4000, seed: int = 0):
     ra, rb = a[idx].mean(1), b[idx].mean(1)
     ok = rb > 0
     ratios = ra[ok] / rb[ok]
-    point = a.mean() / b.mean() if b.mean() > 0 else float("inf")
+    if b.mean() > 0:
+        point = a.mean() / b.mean()
+    else:  # no run-out for the second: infinitely better, or no evidence at all
+        point = float("inf") if a.mean() > 0 else float("nan")
     if not ok.any():
         return point, (float("nan"), float("nan"))
     lo, hi = np.quantile(ratios, [0.025, 0.975])
@@ -92,9 +96,44 @@ def main():
     ap.add_argument("--noise", default="fastfiz", help="none, fastfiz, fastfiz*0.5")
     ap.add_argument("--json")
     ap.add_argument("--png", help="the Fig. 6 distribution of balls in a row")
+    ap.add_argument("--labels", nargs="+", help="names for the agents in the table and figure")
+    ap.add_argument(
+        "--merge",
+        nargs="+",
+        metavar="JSON",
+        help="play nothing: compare the agents of earlier JSONs (same games, seed and noise)",
+    )
     args = ap.parse_args()
-    if len(args.agents) < 2 or args.games < 1:
-        raise SystemExit("give at least two agents and a positive number of games")
+    if args.merge:
+        rows = merge(args)
+    else:
+        if len(args.agents) < 2 or args.games < 1:
+            raise SystemExit("give at least two agents and a positive number of games")
+        if args.labels and len(args.labels) != len(args.agents):
+            raise SystemExit("give one label per agent")
+        rows = play(args)
+    report(args, rows)
+
+
+def merge(args) -> list:
+    """The agent rows of earlier runs, which must share games, seed and noise (their values
+    replace the command line's)."""
+    rows, key = [], None
+    for path in args.merge:
+        with open(path) as f:
+            d = json.load(f)
+        k = (d["games"], d["seed"], d["noise"])
+        if key is not None and k != key:
+            raise SystemExit(f"{path}: games/seed/noise {k} differ from {key}")
+        key = k
+        rows += d["agents"]
+    args.games, args.seed, args.noise = key
+    if len(rows) < 2:
+        raise SystemExit("the JSONs hold fewer than two agents")
+    return rows
+
+
+def play(args) -> list:
 
     from tqdm import tqdm
 
@@ -105,7 +144,7 @@ def main():
     table = make_table("9ft")
     noise = None if args.noise == "none" else args.noise
     rows = []
-    for spec in args.agents:
+    for j, spec in enumerate(args.agents):
         agent = make_agent(spec, noise=noise)  # the planners plan for the noise
         out, dts, pocketed = [], [], []
         t = time.perf_counter()
@@ -117,7 +156,8 @@ def main():
         k = int(sum(out))
         rows.append(
             dict(
-                agent=spec,
+                agent=args.labels[j] if args.labels else spec,
+                spec=spec,
                 run_out_rate=k / args.games,
                 run_out_ci95=wilson(k, args.games),
                 mean_decision_ms=1e3 * float(np.mean(dts)) if dts else 0.0,
@@ -126,6 +166,10 @@ def main():
                 pocketed=pocketed,
             )
         )
+    return rows
+
+
+def report(args, rows) -> None:
     print(f"{args.games} games, seed {args.seed}, noise {args.noise}")
     print(f"{'agent':<28} {'run-out':>8} {'95% CI':>16} {'ms/decision':>12}")
     for r in rows:

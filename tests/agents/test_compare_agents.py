@@ -32,3 +32,24 @@ def test_the_paired_ratio_interval_covers_the_ratio_and_narrows_with_games():
     r4, (lo4, hi4) = ratio_ci(a * 4, b * 4)
     assert hi4 - lo4 < hi - lo
     assert ratio_ci([0, 1], [0, 0])[0] == float("inf")
+
+
+def test_merged_runs_must_share_games_seed_and_noise(tmp_path):
+    import json
+    import types
+
+    from compare_agents import merge
+
+    def write(name, seed, agent):
+        row = {"agent": agent, "run_out": [True, False], "pocketed": [9, 1]}
+        doc = {"games": 2, "seed": seed, "noise": "fastfiz", "agents": [row]}
+        (tmp_path / name).write_text(json.dumps(doc))
+        return str(tmp_path / name)
+
+    args = types.SimpleNamespace(merge=[write("a.json", 7, "rl"), write("b.json", 7, "mcts")])
+    rows = merge(args)
+    assert [r["agent"] for r in rows] == ["rl", "mcts"] and (args.games, args.seed) == (2, 7)
+    args.merge.append(write("c.json", 8, "greedy"))
+    with pytest.raises(SystemExit, match="differ"):
+        merge(args)
+    assert math.isnan(__import__("compare_agents").ratio_ci([0, 0], [0, 0])[0])
