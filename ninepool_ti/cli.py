@@ -22,7 +22,7 @@ from ninepool_ti.game.features import feature_sheet
 from ninepool_ti.io.animation import game_picture, render_game
 from ninepool_ti.io.plots import plot_hist
 from ninepool_ti.io.render import shot_picture
-from ninepool_ti.io.shotfile import load_shots, parse_shots, result_records, verdicts
+from ninepool_ti.io.shotfile import load_shots, parse_shots, simulate_file
 from ninepool_ti.physics import DEFAULT, make_table, noise_or_none, simulate_shots, validate
 
 ENTRY_POINT_GROUP = "ninepool.commands"
@@ -37,12 +37,27 @@ UNITS = """conventions (the same as pooltool's):
   edge seen from behind the cue, b = +1 the top); a^2 + b^2 <= 0.36 (beyond is a miscue)."""
 
 
+def json_text(obj) -> str:
+    """``obj`` as JSON text: a top-level object's keys one per line, a list of objects or
+    lists under it one item per line. Every piece goes through the C encoder: Python's
+    ``indent`` encoder takes ~60 us per result record, most of a 50,000-shot ``simulate``."""
+    if not isinstance(obj, dict):
+        return json.dumps(obj)
+    items = []
+    for k, v in obj.items():
+        if isinstance(v, list) and v and all(isinstance(x, (dict, list)) for x in v):
+            items.append(f"{json.dumps(k)}: [\n" + ",\n".join(map(json.dumps, v)) + "\n]")
+        else:
+            items.append(f"{json.dumps(k)}: {json.dumps(v)}")
+    return "{" + ",\n ".join(items) + "}\n"
+
+
 def write_json_atomic(path: str, obj) -> None:
     d = os.path.dirname(os.path.abspath(path))
     os.makedirs(d, exist_ok=True)
     fd, tmp = tempfile.mkstemp(dir=d, suffix=".tmp")
     with os.fdopen(fd, "w") as f:
-        json.dump(obj, f, indent=1)
+        f.write(json_text(obj))
     os.replace(tmp, path)
 
 
@@ -54,20 +69,15 @@ def _set_arch(args):
 def cmd_simulate(args) -> int:
     batch = load_shots(args.input, args.table)
     table = make_table(batch.table)
+    _noise(batch.noise)
     _set_arch(args)
-    res = simulate_shots(
-        batch.balls,
-        batch.on_table,
-        batch.actions,
-        table=table,
-        trace=args.trace,
-        ids=batch.ids,
-        noise=_noise(batch.noise),
-        seed=batch.seed,
+    out = simulate_file(
+        batch,
+        table,
+        judge=bool(args.rules),
+        trace_step=args.trace_step if args.trace else None,
+        progress=sys.stderr.isatty() and not getattr(args, "quiet", False),
     )
-    judged = verdicts(batch, res) if args.rules else None
-    step = args.trace_step if args.trace else None
-    out = result_records(batch, res, judged, step)
     write_json_atomic(args.output, {"table": table.name, "results": out})
     print(f"simulated {len(out)} shot(s) -> {args.output}")
     return 0

@@ -11,15 +11,27 @@ Balls not listed are off the table. theta, a and b default to 0. Optional top-le
 
 from __future__ import annotations
 
+import dataclasses
 import json
 import math
+import sys
 from dataclasses import dataclass
 
 import numpy as np
 
 from ninepool_ti.errors import InputError
 from ninepool_ti.game import rules
-from ninepool_ti.physics import BALL_IDS, POCKET_IDS, action, is_noisy, paths
+from ninepool_ti.physics import (
+    BALL_IDS,
+    DEFAULT,
+    POCKET_IDS,
+    action,
+    is_noisy,
+    noise_or_none,
+    paths,
+    simulate_shots,
+    validate,
+)
 from ninepool_ti.physics.kernels import layout as L
 
 SHOT_FIELDS = ("id", "balls", "action", "context")
@@ -118,30 +130,57 @@ def load_shots(path: str, table_override=None) -> ShotBatch:
     return parse_shots(doc, table_override)
 
 
+def _take(res, idx: np.ndarray):
+    """The ``ShotResults`` of shots ``idx`` alone (no trace): per-shot work then costs O(1)
+    whatever the batch, where ``res.object_balls_to_rail`` would reduce the whole batch."""
+    arrays = {
+        f.name: getattr(res, f.name)[idx]
+        for f in dataclasses.fields(res)
+        if isinstance(getattr(res, f.name), np.ndarray)
+    }
+    return dataclasses.replace(res, **arrays, trace=None)
+
+
+def shot_summaries(res, idx=None) -> list:
+    """The JSON summaries of shots ``idx`` (default all) of ``ShotResults`` ``res``, each what
+    ``shot_summary`` gives, in one pass over the arrays (what ``simulate`` writes)."""
+    idx = np.arange(len(res)) if idx is None else np.asarray(idx, dtype=np.int64).reshape(-1)
+    r = _take(res, idx)
+    first = r.first_hit.tolist()
+    on = r.on_table.tolist()
+    xy = np.round(r.final_xy, 6).tolist()
+    hits = r.cushion_hits.tolist()
+    to_rail = r.object_balls_to_rail.tolist()
+    rail = r.any_rail_after_contact.tolist()
+    events = r.n_events.tolist()
+    t_total = np.round(r.t_total, 6).tolist()
+    # Pocketed balls of every shot in time order (ties by ball), as ShotResults.pocketed.
+    pocketed = [[] for _ in range(len(idx))]
+    rows, balls = np.nonzero(r.pocket >= 0)
+    order = np.lexsort((balls, r.pocket_time[rows, balls], rows))
+    rows, balls = rows[order], balls[order]
+    pockets = r.pocket[rows, balls].tolist()
+    times = np.round(r.pocket_time[rows, balls], 6).tolist()
+    for k, b, p, t in zip(rows.tolist(), balls.tolist(), pockets, times):
+        pocketed[k].append({"ball": BALL_IDS[b], "pocket": POCKET_IDS[p], "t": t})
+    return [
+        {
+            "first_ball_hit": BALL_IDS[first[k]] if first[k] >= 0 else None,
+            "pocketed": pocketed[k],
+            "final": {BALL_IDS[b]: xy[k][b] for b in range(L.NB) if on[k][b]},
+            "cushion_hits": {BALL_IDS[b]: hits[k][b] for b in range(L.NB) if hits[k][b] > 0},
+            "rail_after_first_contact": rail[k],
+            "object_balls_to_rail": to_rail[k],
+            "n_events": events[k],
+            "t_total": t_total[k],
+        }
+        for k in range(len(idx))
+    ]
+
+
 def shot_summary(res, n: int) -> dict:
     """The JSON summary of shot ``n`` of ``ShotResults`` ``res`` (what ``simulate`` writes)."""
-    fh = int(res.first_hit[n])
-    return {
-        "first_ball_hit": BALL_IDS[fh] if fh >= 0 else None,
-        "pocketed": [
-            {"ball": BALL_IDS[b], "pocket": POCKET_IDS[p], "t": round(t, 6)}
-            for b, p, t in res.pocketed(n)
-        ],
-        "final": {
-            BALL_IDS[b]: [round(float(v), 6) for v in res.final_xy[n, b]]
-            for b in range(L.NB)
-            if res.on_table[n, b]
-        },
-        "cushion_hits": {
-            BALL_IDS[b]: int(res.cushion_hits[n, b])
-            for b in range(L.NB)
-            if res.cushion_hits[n, b] > 0
-        },
-        "rail_after_first_contact": bool(res.any_rail_after_contact[n]),
-        "object_balls_to_rail": int(res.object_balls_to_rail[n]),
-        "n_events": int(res.n_events[n]),
-        "t_total": round(float(res.t_total[n]), 6),
-    }
+    return shot_summaries(res, [n])[0]
 
 
 def contexts(batch: ShotBatch) -> list:
@@ -168,37 +207,113 @@ def contexts(batch: ShotBatch) -> list:
     return out
 
 
-def verdicts(batch: ShotBatch, res) -> list:
-    """The WPA verdict of each shot (``--rules nine-ball``)."""
+def rule_contexts(batch: ShotBatch) -> list:
+    """The contexts of ``--rules nine-ball``, checked before any shot runs: every shot needs
+    an object ball on the table."""
     ctxs = contexts(batch)
     if not batch.on_table[:, 1:].any(1).all():
         k = int(np.argmin(batch.on_table[:, 1:].any(1)))
         raise InputError(
             "--rules nine-ball needs an object ball on the table", batch.ids[k], "balls"
         )
-    return rules.judge_batch(res, batch.on_table, ctxs)
+    return ctxs
 
 
-def result_records(batch: ShotBatch, res, judged=None, trace_step: float | None = None) -> list:
+def verdicts(batch: ShotBatch, res, first: int = 0, ctxs=None) -> list:
+    """The WPA verdict of each shot (``--rules nine-ball``); shot j of ``res`` is shot
+    ``first + j`` of the file, ``ctxs`` its ``rule_contexts`` (found here when None)."""
+    ctxs = rule_contexts(batch) if ctxs is None else ctxs
+    rows = slice(first, first + len(res))
+    return rules.judge_batch(res, batch.on_table[rows], ctxs[rows])
+
+
+def result_records(
+    batch: ShotBatch, res, judged=None, trace_step: float | None = None, first: int = 0
+) -> list:
     """One JSON record per shot: its id and summary, then the verdict (``judged``), the
-    action played under noise, ``truncated`` and the sampled trace where they apply."""
-    out = []
-    for k, sid in enumerate(batch.ids):
-        r = {"id": sid, **shot_summary(res, k)}
+    action played under noise, ``truncated`` and the sampled trace where they apply.
+    Shot j of ``res`` is shot ``first + j`` of the file."""
+    out = shot_summaries(res)
+    noisy = is_noisy(batch.noise)
+    played = np.round(res.actions, 6).tolist() if noisy else None
+    truncated = res.truncated.tolist()
+    for j, summary in enumerate(out):
+        k = first + j
+        r = {"id": batch.ids[k], **summary}
         if judged is not None:
-            r["verdict"] = judged[k].to_dict()
-        if is_noisy(batch.noise):
-            r["action_played"] = {
-                f: round(float(v), 6) for f, v in zip(action.FIELDS, res.actions[k])
-            }
-        if res.truncated[k]:
+            r["verdict"] = judged[j].to_dict()
+        if noisy:
+            r["action_played"] = dict(zip(action.FIELDS, played[j]))
+        if truncated[j]:
             r["truncated"] = True
         if trace_step is not None:
-            ps = paths(res.trace, k, res.params, step=trace_step)
+            ps = paths(res.trace, j, res.params, step=trace_step)
             r["trace"] = {
                 BALL_IDS[b]: [[round(float(x), 5), round(float(y), 5)] for x, y in p]
                 for b, p in enumerate(ps)
                 if len(p) and batch.on_table[k, b]
             }
-        out.append(r)
+        out[j] = r
+    return out
+
+
+def run_shots(batch: ShotBatch, table, rows=None, *, trace=False, validate_input=True):
+    """``simulate_shots`` on the file's shots ``rows`` (default all) under the file's
+    ``noise`` and ``seed``: shot k of the file draws its noise from (seed, k) whichever shots
+    run with it, so ``render`` of one shot draws the path ``simulate`` of the file gives."""
+    rows = np.arange(len(batch.ids)) if rows is None else np.asarray(rows, dtype=np.int64)
+    return simulate_shots(
+        batch.balls[rows],
+        batch.on_table[rows],
+        batch.actions[rows],
+        noise=noise_or_none(batch.noise),
+        seed=batch.seed,
+        shot_index=rows,
+        table=table,
+        trace=trace,
+        ids=[batch.ids[k] for k in rows],
+        validate_input=validate_input,
+    )
+
+
+CHUNK = 8192  # shots per kernel launch in ``simulate_file`` (the progress bar's step)
+TRACE_CHUNK = 128  # with traces: a trace holds ~1.3 MB per shot
+
+
+def simulate_file(
+    batch: ShotBatch,
+    table,
+    *,
+    judge: bool = False,
+    trace_step: float | None = None,
+    progress: bool = False,
+) -> list:
+    """The result records of every shot of ``batch`` (what ``ninepool simulate`` writes).
+
+    Checks every shot first (nothing runs on bad input), then simulates in launches of
+    ``CHUNK`` shots (``TRACE_CHUNK`` with traces) so memory stays bounded and a progress
+    bar (``progress``: tqdm on stderr) can move; each shot's result does not depend on the
+    launch it ran in. ``judge`` adds the nine-ball verdicts, ``trace_step`` the sampled paths.
+    """
+    validate(batch.balls, batch.on_table, batch.actions, table, DEFAULT, batch.ids)
+    ctxs = rule_contexts(batch) if judge else None
+    n = len(batch.ids)
+    step = CHUNK if trace_step is None else TRACE_CHUNK
+    bar = None
+    if progress:
+        from tqdm import tqdm  # optional heavy dependency: loaded only for a progress bar
+
+        bar = tqdm(total=n, desc="simulate", unit="shot", leave=False, file=sys.stderr)
+    out = []
+    try:
+        for first in range(0, n, step):
+            rows = np.arange(first, min(first + step, n))
+            res = run_shots(batch, table, rows, trace=trace_step is not None, validate_input=False)
+            judged = verdicts(batch, res, first, ctxs) if judge else None
+            out += result_records(batch, res, judged, trace_step, first)
+            if bar is not None:
+                bar.update(len(rows))
+    finally:
+        if bar is not None:
+            bar.close()
     return out
