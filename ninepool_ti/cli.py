@@ -22,8 +22,8 @@ from ninepool_ti.game.features import feature_sheet
 from ninepool_ti.io.animation import game_picture, render_game
 from ninepool_ti.io.plots import plot_hist
 from ninepool_ti.io.render import shot_picture
-from ninepool_ti.io.shotfile import load_shots, parse_shots, simulate_file
-from ninepool_ti.physics import DEFAULT, make_table, noise_or_none, simulate_shots, validate
+from ninepool_ti.io.shotfile import load_shots, parse_shots, run_shots, simulate_file
+from ninepool_ti.physics import DEFAULT, is_noisy, make_table, noise_or_none, validate
 
 ENTRY_POINT_GROUP = "ninepool.commands"
 
@@ -172,19 +172,14 @@ def cmd_render(args) -> int:
         raise InputError(f"no shot with id {args.shot!r} in {args.input}", field="--shot")
     k = batch.ids.index(args.shot)
     table = make_table(batch.table)
+    _noise(batch.noise)
     _set_arch(args)
-    sl = slice(k, k + 1)
-    res = simulate_shots(
-        batch.balls[sl],
-        batch.on_table[sl],
-        batch.actions[sl],
-        table=table,
-        trace=True,
-        ids=[args.shot],
-    )
-    a = batch.actions[k]
+    res = run_shots(batch, table, [k], trace=True)  # the file's noise: the path simulate gives
+    a = res.actions[0]  # as played
     title = f"{args.shot}: V0={a[0]:.2f} phi={a[1]:.1f} theta={a[2]:.0f} a={a[3]:.2f} b={a[4]:.2f}"
-    pic = shot_picture(batch.balls[sl], batch.on_table[sl], res, 0, title, args.scale)
+    pic = shot_picture(batch.balls[[k]], batch.on_table[[k]], res, 0, title, args.scale)
+    if is_noisy(batch.noise):
+        pic.text(f"as played under {batch.noise} noise, seed {batch.seed}", row=1)
     pic.save(args.output)
     print(f"wrote {args.output}")
     return 0
