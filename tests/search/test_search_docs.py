@@ -1,9 +1,13 @@
 """The plug-in example of docs/search.md runs as written."""
 
+import json
 import re
 from pathlib import Path
 
 import numpy as np
+import pytest
+
+from search.examples.__main__ import main
 
 DOC = Path(__file__).resolve().parents[2] / "docs" / "search.md"
 
@@ -19,3 +23,13 @@ def test_the_docs_example_runs_and_finds_the_better_target():
     assert abs(decision.micro[0] - goal) < 0.05
     assert decision.value > 0.95 and decision.num_trials > 200
     assert isinstance(decision.micro, np.ndarray)
+
+
+@pytest.mark.slow
+def test_the_putting_benchmark_prints_what_the_docs_show(capsys):
+    """docs/search.md shows the output of ``python -m search.examples --json``."""
+    text = DOC.read_text()
+    cmd = text.index("`python -m search.examples --json`")
+    shown = re.search(r"```json\n(.*?)```", text[cmd:], flags=re.S)[1]
+    assert main(["--json"]) == 0
+    assert json.loads(capsys.readouterr().out) == json.loads(shown)
