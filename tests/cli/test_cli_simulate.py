@@ -1,6 +1,7 @@
 """``ninepool simulate`` / ``render``: the JSON contract and one-line errors for bad input."""
 
 import json
+import sys
 
 import pytest
 
@@ -183,3 +184,16 @@ def test_subcommand_descriptions_print_percent_signs_once(capsys):
         main(["eval", "--help"])
     out = capsys.readouterr().out
     assert "its 95% interval" in out and "%%" not in out
+
+
+def test_no_progress_bar_when_stderr_is_not_a_terminal(tmp_path, capsys):
+    code, out = run(tmp_path, GOOD)
+    assert code == 0 and out.exists()
+    assert capsys.readouterr().err == ""
+
+
+def test_a_progress_bar_on_a_terminal(tmp_path, capsys, monkeypatch):
+    monkeypatch.setattr(sys.stderr, "isatty", lambda: True)
+    code, _ = run(tmp_path, GOOD)
+    assert code == 0
+    assert "simulate" in capsys.readouterr().err

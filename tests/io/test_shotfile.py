@@ -150,3 +150,14 @@ def test_a_noisy_shot_draws_by_its_place_in_the_file():
         alone = run_shots(b, table, [k])
         np.testing.assert_array_equal(alone.actions[0], whole.actions[k])
         np.testing.assert_array_equal(alone.final_xy[0], whole.final_xy[k])
+
+
+def test_the_progress_bar_goes_to_stderr_and_only_when_asked(capsys, monkeypatch):
+    b = _batch(12)
+    table = make_table("9ft")
+    monkeypatch.setattr(shotfile, "CHUNK", 5)
+    quiet = shotfile.simulate_file(b, table)
+    assert capsys.readouterr() == ("", "")
+    assert shotfile.simulate_file(b, table, progress=True) == quiet
+    out, err = capsys.readouterr()
+    assert out == "" and "simulate" in err and "/12" in err
