@@ -7,6 +7,7 @@ number of threads.
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 
 import numpy as np
@@ -22,6 +23,10 @@ from ninepool_ti.physics.action import (
 from ninepool_ti.physics.params import DEFAULT
 
 _M64 = np.uint64(0xFFFFFFFFFFFFFFFF)
+SEED_MAX = 2**64 - 1  # seeds are unsigned 64-bit integers (the hash's key)
+# "fastfiz*S" scales every sigma by S in [0, SCALE_MAX]; at the maximum the aim's sigma is
+# 125 degrees, already as good as uniform, so a larger scale says nothing more.
+SCALE_MAX = 1000.0
 
 
 def _splitmix64(x: np.ndarray) -> np.ndarray:
@@ -99,17 +104,24 @@ def get_noise(noise) -> NoiseModel:
     if isinstance(noise, NoiseModel):
         return noise
     if isinstance(noise, str):
-        name, _, scale = noise.partition("*")
+        name, star, scale = noise.partition("*")
         if name not in MODELS:
-            raise ConfigError(f"unknown noise model {name!r}; choose one of {sorted(MODELS)}")
+            raise ConfigError(f"unknown noise model {name[:40]!r}; choose one of {sorted(MODELS)}")
         model = MODELS[name]
-        if scale:
-            try:
-                model = model.scaled(float(scale))
-            except ValueError:
-                raise ConfigError(f"noise scale must be a number, not {scale!r}") from None
+        if star:
+            model = model.scaled(_scale(scale))
         return model
     raise ConfigError(f"noise must be a model name or NoiseModel, not {type(noise).__name__}")
+
+
+def _scale(text: str) -> float:
+    try:
+        s = float(text)
+    except ValueError:
+        s = math.nan
+    if not (math.isfinite(s) and 0.0 <= s <= SCALE_MAX) or text != text.strip():
+        raise ConfigError(f"noise scale must be a number in [0, {SCALE_MAX:g}], not {text[:40]!r}")
+    return s
 
 
 def is_noisy(noise) -> bool:

@@ -1,6 +1,8 @@
 import numpy as np
+import pytest
 
-from ninepool_ti.physics.noise import FASTFIZ, get_noise, normals
+from ninepool_ti.errors import ConfigError
+from ninepool_ti.physics.noise import FASTFIZ, SCALE_MAX, get_noise, normals
 
 
 def test_noise_is_a_function_of_seed_and_shot_index_only():
@@ -30,3 +32,19 @@ def test_fastfiz_sigmas_and_clipping():
     assert (out[:, 3] ** 2 + out[:, 4] ** 2 <= 0.36).all()
     half = get_noise("fastfiz*0.5").apply(act, seed=1)
     assert abs(np.std(half[:, 1]) - 0.0625) < 0.002
+
+
+@pytest.mark.parametrize(
+    "spec", ["fastfiz*nan", "fastfiz*inf", "fastfiz*-1", "fastfiz*", "fastfiz* 2", "fastfiz*1e9"]
+)
+def test_a_noise_scale_is_a_finite_number_in_range(spec):
+    with pytest.raises(ConfigError, match="noise scale"):
+        get_noise(spec)
+
+
+def test_a_scale_of_zero_or_the_maximum_is_a_model():
+    assert not get_noise("fastfiz*0").sigmas.any()
+    top = get_noise(f"fastfiz*{SCALE_MAX:g}")
+    assert np.allclose(top.sigmas, SCALE_MAX * FASTFIZ.sigmas)
+    act = top.apply(np.array([[1.0, 0.0, 0.0, 0.0, 0.0]] * 64), seed=3)
+    assert np.isfinite(act).all() and (act[:, 0] > 0).all()
