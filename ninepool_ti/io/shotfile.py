@@ -7,25 +7,26 @@ Input::
 
 Balls not listed are off the table. theta, a and b default to 0. Optional top-level
 ``"noise": "fastfiz"`` and ``"seed": 3`` perturb every shot (shot k draws from (seed, k)).
+Files are UTF-8 JSON; every number in them is finite and at most NUMBER_MAX in size.
 """
 
 from __future__ import annotations
 
 import dataclasses
 import json
-import math
 import sys
 from dataclasses import dataclass
 
 import numpy as np
 
-from ninepool_ti.errors import InputError
+from ninepool_ti.errors import InputError, NinepoolError, brief, names
 from ninepool_ti.game import rules
 from ninepool_ti.physics import (
     BALL_IDS,
     DEFAULT,
     POCKET_IDS,
     action,
+    get_noise,
     is_noisy,
     noise_or_none,
     paths,
@@ -33,8 +34,15 @@ from ninepool_ti.physics import (
     validate,
 )
 from ninepool_ti.physics.kernels import layout as L
+from ninepool_ti.physics.noise import SEED_MAX
+from ninepool_ti.physics.table import SIZES
 
 SHOT_FIELDS = ("id", "balls", "action", "context")
+CONTEXT_FIELDS = ("break", "push_out", "fouls_in_a_row")
+# Larger than any position (m), speed (m/s), angle (degrees) or offset a shot can have, and
+# small enough that squares and sums of these numbers stay far from overflow.
+NUMBER_MAX = 1e6
+_INT_DIGITS_MAX = 30  # longer integer literals are not read (Python refuses > 4300 digits)
 
 
 @dataclass
@@ -47,14 +55,66 @@ class ShotBatch:
     raw: list  # the parsed shot dicts
     noise: str | None = None  # execution noise model for every shot ("fastfiz", ...)
     seed: int = 0  # noise seed: shot k draws from (seed, k)
+    contexts: list | None = None  # [N] rules.ShotContext from each shot's "context"
+
+    def part(self, lo: int, hi: int) -> "ShotBatch":
+        """Shots lo..hi-1 (their noise still draws from (seed, k) with k the index here)."""
+        ctx = None if self.contexts is None else self.contexts[lo:hi]
+        return ShotBatch(
+            self.table,
+            self.ids[lo:hi],
+            self.balls[lo:hi],
+            self.on_table[lo:hi],
+            self.actions[lo:hi],
+            self.raw[lo:hi],
+            self.noise,
+            self.seed,
+            ctx,
+        )
 
 
 def _number(v, sid, fld):
     if isinstance(v, bool) or not isinstance(v, (int, float)):
-        raise InputError(f"must be a number, got {json.dumps(v)}", sid, fld)
-    if not math.isfinite(v):
-        raise InputError("must be finite", sid, fld)
+        raise InputError(f"must be a number, got {brief(v)}", sid, fld)
+    if not (abs(v) <= NUMBER_MAX):  # NaN fails too
+        raise InputError(
+            f"must be a finite number within +-{NUMBER_MAX:g}, got {brief(v)}", sid, fld
+        )
     return float(v)
+
+
+def _flag(v, sid, fld) -> bool:
+    if not isinstance(v, bool):
+        raise InputError(f"must be true or false, got {brief(v)}", sid, fld)
+    return v
+
+
+def _context(c, sid) -> rules.ShotContext:
+    if c is None:
+        c = {}
+    if not isinstance(c, dict):
+        raise InputError(f"must be an object, got {brief(c)}", sid, "context")
+    bad = set(c) - set(CONTEXT_FIELDS)
+    if bad:
+        raise InputError(f"unknown key(s) {names(bad)}", sid, "context")
+    fouls = c.get("fouls_in_a_row", 0)
+    if isinstance(fouls, bool) or not isinstance(fouls, int) or not 0 <= fouls <= 2:
+        raise InputError(
+            f"must be 0, 1 or 2 (a third foul ends the game), got {brief(fouls)}",
+            sid,
+            "context.fouls_in_a_row",
+        )
+    is_break = _flag(c.get("break", False), sid, "context.break")
+    push_out = _flag(c.get("push_out", False), sid, "context.push_out")
+    try:
+        return rules.ShotContext(
+            is_break=is_break,
+            push_out=push_out,
+            push_out_allowed=push_out,
+            fouls_in_a_row=fouls,
+        )
+    except InputError as e:
+        raise InputError(e.message, sid, f"context.{e.field}" if e.field else "context") from None
 
 
 def parse_shots(doc, table_override=None) -> ShotBatch:
@@ -63,14 +123,23 @@ def parse_shots(doc, table_override=None) -> ShotBatch:
         raise InputError("the input must be a JSON object with a 'shots' list")
     unknown = set(doc) - {"table", "shots", "noise", "seed"}
     if unknown:
-        raise InputError(f"unknown top-level key(s) {sorted(unknown)}")
+        raise InputError(f"unknown top-level key(s) {names(unknown)}")
     noise = doc.get("noise")
-    if noise is not None and not isinstance(noise, str):
-        raise InputError('must be a model name such as "fastfiz"', field="noise")
+    if noise is not None:
+        if not isinstance(noise, str):
+            raise InputError(
+                f'must be a model name such as "fastfiz", got {brief(noise)}', field="noise"
+            )
+        try:
+            get_noise(noise)
+        except NinepoolError as e:
+            raise InputError(str(e), field="noise") from None
     seed = doc.get("seed", 0)
-    if isinstance(seed, bool) or not isinstance(seed, int) or seed < 0:
-        raise InputError("must be a non-negative integer", field="seed")
+    if isinstance(seed, bool) or not isinstance(seed, int) or not 0 <= seed <= SEED_MAX:
+        raise InputError(f"must be an integer in [0, 2^64), got {brief(seed)}", field="seed")
     table = table_override or doc.get("table", "9ft")
+    if not isinstance(table, str) or table not in SIZES:
+        raise InputError(f"must be one of {sorted(SIZES)}, got {brief(table)}", field="table")
     shots = doc.get("shots")
     if not isinstance(shots, list) or not shots:
         raise InputError("'shots' must be a non-empty list", field="shots")
@@ -79,26 +148,34 @@ def parse_shots(doc, table_override=None) -> ShotBatch:
     on = np.zeros((n, 10), bool)
     actions = np.zeros((n, 5))
     ids = []
+    ctxs = []
     seen = set()
     for k, s in enumerate(shots):
         if not isinstance(s, dict):
-            raise InputError("each shot must be an object", f"#{k}")
-        sid = str(s.get("id", f"#{k}"))
+            raise InputError(f"each shot must be an object, got {brief(s)}", f"#{k}")
+        sid = s.get("id", f"#{k}")
+        if (
+            isinstance(sid, bool)
+            or not isinstance(sid, (str, int))
+            or (isinstance(sid, int) and abs(sid) > SEED_MAX)
+        ):
+            raise InputError(f"must be a string, got {brief(sid)}", f"#{k}", "id")
+        sid = str(sid)
         if sid in seen:
             raise InputError("duplicate shot id", sid, "id")
         seen.add(sid)
         ids.append(sid)
         bad = set(s) - set(SHOT_FIELDS)
         if bad:
-            raise InputError(f"unknown key(s) {sorted(bad)}", sid)
+            raise InputError(f"unknown key(s) {names(bad)}", sid)
         bd = s.get("balls")
         if not isinstance(bd, dict):
             raise InputError("must be an object mapping ball ids to [x, y]", sid, "balls")
         for b, xy in bd.items():
             if b not in BALL_IDS:
-                raise InputError(f"unknown ball id {b!r} (use cue, 1..9)", sid, f"balls.{b}")
+                raise InputError("unknown ball id (use cue, 1..9)", sid, f"balls.{b}")
             if not isinstance(xy, (list, tuple)) or len(xy) != 2:
-                raise InputError("must be [x, y] in metres", sid, f"balls.{b}")
+                raise InputError(f"must be [x, y] in metres, got {brief(xy)}", sid, f"balls.{b}")
             i = BALL_IDS.index(b)
             balls[k, i] = [_number(v, sid, f"balls.{b}") for v in xy]
             on[k, i] = True
@@ -109,25 +186,75 @@ def parse_shots(doc, table_override=None) -> ShotBatch:
             raise InputError("must be an object with V0 and phi", sid, "action")
         bad = set(act) - set(action.FIELDS) - {"cue_ball_id"}
         if bad:
-            raise InputError(f"unknown key(s) {sorted(bad)}", sid, "action")
+            raise InputError(f"unknown key(s) {names(bad)}", sid, "action")
         for j, f in enumerate(action.FIELDS):
             if f not in act:
                 if f in action.REQUIRED:
                     raise InputError("is required", sid, f"action.{f}")
                 continue
             actions[k, j] = _number(act[f], sid, f"action.{f}")
-    return ShotBatch(table, ids, balls, on, actions, shots, noise, seed)
+        ctxs.append(_context(s.get("context"), sid))
+    return ShotBatch(table, ids, balls, on, actions, shots, noise, seed, ctxs)
+
+
+def _int(text: str):
+    if len(text.lstrip("-")) > _INT_DIGITS_MAX:
+        raise ValueError(
+            f"an integer literal of {len(text.lstrip('-'))} digits (at most {_INT_DIGITS_MAX})"
+        )
+    return int(text)
+
+
+def _object(pairs):
+    out = dict(pairs)
+    if len(out) != len(pairs):
+        seen = set()
+        dup = next(k for k, _ in pairs if k in seen or seen.add(k))
+        raise ValueError(f"duplicate key {brief(dup)}")
+    return out
+
+
+def read_json(path: str):
+    """The JSON document in file ``path``: strict UTF-8 JSON (a UTF-8 byte-order mark is
+    allowed), no integer literal longer than 30 digits, no repeated key in an object (NaN
+    and Infinity are read, for the checks that name the field to refuse). Any fault is an
+    InputError naming the file."""
+    try:
+        with open(path, "rb") as f:
+            data = f.read()
+    except FileNotFoundError:
+        raise InputError(f"no such file: {path}") from None
+    except IsADirectoryError:
+        raise InputError(f"{path} is a folder, not a JSON file") from None
+    except OSError as e:
+        raise InputError(f"cannot read {path}: {e.strerror}") from None
+    if data[:2] in (b"\xff\xfe", b"\xfe\xff") or b"\x00" in data[:4]:
+        raise InputError(f"{path} is UTF-16 or UTF-32 text; save it as UTF-8")
+    try:
+        text = data.decode("utf-8-sig")
+    except UnicodeDecodeError as e:
+        raise InputError(
+            f"{path} is not UTF-8 text (byte 0x{data[e.start]:02x} at offset {e.start})"
+        ) from None
+    try:
+        return json.loads(text, parse_int=_int, object_pairs_hook=_object)
+    except json.JSONDecodeError as e:
+        raise InputError(
+            f"{path} is not valid JSON: {e.msg} at line {e.lineno} column {e.colno}"
+        ) from None
+    except RecursionError:
+        raise InputError(f"{path} is nested too deeply to be a shot or state file") from None
+    except ValueError as e:  # from the hooks above
+        raise InputError(f"{path}: {e}") from None
 
 
 def load_shots(path: str, table_override=None) -> ShotBatch:
+    """The shot file ``path`` (see the module docstring), checked; errors name the file."""
+    doc = read_json(path)
     try:
-        with open(path) as f:
-            doc = json.load(f)
-    except FileNotFoundError:
-        raise InputError(f"no such file: {path}") from None
-    except json.JSONDecodeError as e:
-        raise InputError(f"{path} is not valid JSON: {e.msg} at line {e.lineno}") from None
-    return parse_shots(doc, table_override)
+        return parse_shots(doc, table_override)
+    except InputError as e:
+        raise e.in_file(path) from None
 
 
 def _take(res, idx: np.ndarray):
@@ -185,38 +312,27 @@ def shot_summary(res, n: int) -> dict:
 
 def contexts(batch: ShotBatch) -> list:
     """The ``rules.ShotContext`` of each shot from its optional ``context`` object."""
-    out = []
-    for sid, shot in zip(batch.ids, batch.raw):
-        c = shot.get("context", {}) or {}
-        if not isinstance(c, dict):
-            raise InputError("must be an object", sid, "context")
-        bad = set(c) - {"break", "push_out", "fouls_in_a_row"}
-        if bad:
-            raise InputError(f"unknown key(s) {sorted(bad)}", sid, "context")
-        try:
-            out.append(
-                rules.ShotContext(
-                    is_break=bool(c.get("break", False)),
-                    push_out=bool(c.get("push_out", False)),
-                    push_out_allowed=bool(c.get("push_out", False)),
-                    fouls_in_a_row=int(c.get("fouls_in_a_row", 0)),
-                )
-            )
-        except InputError as e:
-            raise InputError(str(e), sid, "context") from None
-    return out
+    if batch.contexts is not None:
+        return batch.contexts
+    return [_context(shot.get("context"), sid) for sid, shot in zip(batch.ids, batch.raw)]
+
+
+def check_rules(batch: ShotBatch) -> None:
+    """Refuse a batch that ``--rules nine-ball`` cannot judge (before simulating it)."""
+    contexts(batch)
+    has_object = batch.on_table[:, 1:].any(1)
+    if not has_object.all():
+        k = int(np.argmin(has_object))
+        raise InputError(
+            "--rules nine-ball needs an object ball on the table", batch.ids[k], "balls"
+        )
 
 
 def rule_contexts(batch: ShotBatch) -> list:
     """The contexts of ``--rules nine-ball``, checked before any shot runs: every shot needs
-    an object ball on the table."""
-    ctxs = contexts(batch)
-    if not batch.on_table[:, 1:].any(1).all():
-        k = int(np.argmin(batch.on_table[:, 1:].any(1)))
-        raise InputError(
-            "--rules nine-ball needs an object ball on the table", batch.ids[k], "balls"
-        )
-    return ctxs
+    an object ball on the table (``check_rules``)."""
+    check_rules(batch)
+    return contexts(batch)
 
 
 def verdicts(batch: ShotBatch, res, first: int = 0, ctxs=None) -> list:
