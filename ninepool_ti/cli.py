@@ -9,21 +9,36 @@ from __future__ import annotations
 
 import argparse
 import json
+import math
 import os
 import sys
-import tempfile
 from importlib.metadata import entry_points
 
 from ninepool_ti import __version__
 from ninepool_ti.agents import make_agent
-from ninepool_ti.errors import InputError, NinepoolError
+from ninepool_ti.errors import InputError, NinepoolError, names
 from ninepool_ti.game import evaluate, macros, play_run
 from ninepool_ti.game.features import feature_sheet
 from ninepool_ti.io.animation import game_picture, render_game
+from ninepool_ti.io.outputs import (
+    Outputs,
+    check_output,
+    write_json,
+    write_json_atomic,
+)
 from ninepool_ti.io.plots import plot_hist
 from ninepool_ti.io.render import shot_picture
-from ninepool_ti.io.shotfile import load_shots, parse_shots, run_shots, simulate_file
+from ninepool_ti.io.shotfile import (
+    TRACE_CHUNK,
+    check_rules,
+    load_shots,
+    parse_shots,
+    read_json,
+    run_shots,
+    simulate_file,
+)
 from ninepool_ti.physics import DEFAULT, is_noisy, make_table, noise_or_none, validate
+from ninepool_ti.physics.noise import SEED_MAX
 
 ENTRY_POINT_GROUP = "ninepool.commands"
 
@@ -52,13 +67,11 @@ def json_text(obj) -> str:
     return "{" + ",\n ".join(items) + "}\n"
 
 
-def write_json_atomic(path: str, obj) -> None:
-    d = os.path.dirname(os.path.abspath(path))
-    os.makedirs(d, exist_ok=True)
-    fd, tmp = tempfile.mkstemp(dir=d, suffix=".tmp")
-    with os.fdopen(fd, "w") as f:
-        f.write(json_text(obj))
-    os.replace(tmp, path)
+__all__ = ["main", "build_parser", "command", "write_json_atomic"]
+
+TRACE_STEP_MIN = 1e-3  # s: --trace-step below a millisecond only makes files larger
+SCALE_RANGE = (50.0, 2000.0)  # render --scale, pixels per metre: 2000 makes 2940 x 5480 px
+FPS_MAX = 120
 
 
 def _set_arch(args):
@@ -66,9 +79,24 @@ def _set_arch(args):
         os.environ["NINEPOOL_ARCH"] = args.arch
 
 
+def _checked(batch, table, path):
+    """Refuse (naming ``path``) anything in ``batch`` that cannot be simulated."""
+    try:
+        validate(batch.balls, batch.on_table, batch.actions, table, DEFAULT, batch.ids)
+    except InputError as e:
+        raise e.in_file(path) from None
+
+
 def cmd_simulate(args) -> int:
+    check_output(args.output, "--output", (".json",))
     batch = load_shots(args.input, args.table)
     table = make_table(batch.table)
+    _checked(batch, table, args.input)
+    if args.rules:
+        try:
+            check_rules(batch)
+        except InputError as e:
+            raise e.in_file(args.input) from None
     _noise(batch.noise)
     _set_arch(args)
     out = simulate_file(
@@ -78,16 +106,18 @@ def cmd_simulate(args) -> int:
         trace_step=args.trace_step if args.trace else None,
         progress=sys.stderr.isatty() and not getattr(args, "quiet", False),
     )
-    write_json_atomic(args.output, {"table": table.name, "results": out})
+    with Outputs() as o:
+        with open(o.path(args.output), "w") as f:
+            f.write(json_text({"table": table.name, "results": out}))
     print(f"simulated {len(out)} shot(s) -> {args.output}")
     return 0
 
 
-def _noise(name):
+def _noise(name, option="noise"):
     try:
         return noise_or_none(name)
     except NinepoolError as e:
-        raise InputError(str(e), field="noise") from None
+        raise InputError(str(e), field=option) from None
 
 
 def _make_agent(args):
@@ -98,6 +128,13 @@ def _make_agent(args):
 
 
 def cmd_eval(args) -> int:
+    # Every output is checked before the first game: a bad path must not cost the games.
+    if args.json:
+        check_output(args.json, "--json", (".json",))
+    png = args.png or (os.path.splitext(args.json)[0] + ".png" if args.json else None)
+    if png:
+        check_output(png, "--png" if args.png else "--json", (".png",))
+    _noise(args.noise, "--noise")
     _set_arch(args)
     agent = _make_agent(args)
     summary = evaluate(
@@ -109,11 +146,11 @@ def cmd_eval(args) -> int:
         progress=not args.quiet,
         agent_name=args.agent,
     )
-    if args.json:
-        write_json_atomic(args.json, summary)
-    png = args.png or (os.path.splitext(args.json)[0] + ".png" if args.json else None)
-    if png:
-        plot_hist([summary], png)
+    with Outputs() as out:  # the JSON and its PNG, both or neither
+        if args.json:
+            write_json(out.path(args.json), summary)
+        if png:
+            plot_hist([summary], out.path(png))
     lo, hi = summary["run_out_ci95"]
     print(
         f"{args.agent} ({args.noise}): run-out {summary['run_out_rate']:.1%} "
@@ -126,63 +163,83 @@ def cmd_eval(args) -> int:
 
 
 def cmd_play(args) -> int:
-    if os.path.splitext(args.output)[1].lower() not in (".gif", ".mp4"):
-        raise InputError(f"--output must end in .gif or .mp4, not {args.output!r}")
+    if args.fps > FPS_MAX:
+        raise InputError(f"must be at most {FPS_MAX}, not {args.fps}", field="--fps")
+    check_output(args.output, "--output", (".gif", ".mp4"))
+    png = os.path.splitext(args.output)[0] + ".png"
+    check_output(png, "--output", (".png",))
+    _noise(args.noise, "--noise")
     _set_arch(args)
     table = make_table(args.table)
     agent = _make_agent(args)
     r = play_run(agent, 0, args.seed, args.noise, table, keep=True)
     names = (args.agent,)  # the run-out protocol has one player
-    render_game(r.records, table, args.output, mode=args.mode, fps=args.fps, names=names)
-    png = os.path.splitext(args.output)[0] + ".png"
-    game_picture(r.records, table, png, names=names)
+    with Outputs() as out:
+        render_game(
+            r.records, table, out.path(args.output), mode=args.mode, fps=args.fps, names=names
+        )
+        game_picture(r.records, table, out.path(png), names=names)
     what = "ran out" if r.run_out else f"pocketed {r.pocketed} then missed"
     print(f"{args.agent}: {what} in {r.shots} shot(s); wrote {args.output} and {png}")
     return 0
 
 
 def cmd_features(args) -> int:
-    try:
-        with open(args.state) as f:
-            doc = json.load(f)
-    except FileNotFoundError:
-        raise InputError(f"no such file: {args.state}") from None
-    except json.JSONDecodeError as e:
-        raise InputError(f"{args.state} is not valid JSON: {e.msg} at line {e.lineno}") from None
+    check_output(args.output, "--output", (".png",))
+    doc = read_json(args.state)
     if not isinstance(doc, dict) or "balls" not in doc:
-        raise InputError('the state must be {"balls": {"cue": [x, y], ...}}', field="balls")
+        raise InputError('the state must be {"balls": {"cue": [x, y], ...}}', source=args.state)
+    unknown = set(doc) - {"balls", "table"}
+    if unknown:
+        raise InputError(f"unknown key(s) {names(unknown)}", source=args.state)
     shot = {"id": "state", "balls": doc["balls"], "action": {"V0": 1.0, "phi": 0.0}}
-    batch = parse_shots({"table": doc.get("table", "9ft"), "shots": [shot]})
-    table = make_table(batch.table)
-    validate(batch.balls, batch.on_table, batch.actions, table, DEFAULT, ["state"])
+    try:
+        batch = parse_shots({"table": doc.get("table", "9ft"), "shots": [shot]})
+        table = make_table(batch.table)
+        validate(batch.balls, batch.on_table, batch.actions, table, DEFAULT, ["state"])
+    except InputError as e:
+        raise e.in_file(args.state) from None
     om = macros(batch.balls[0], batch.on_table[0], table)
     if not om:
-        raise InputError("no object ball on the table", "state", "balls")
+        raise InputError("no object ball on the table", "state", "balls", args.state)
     k = args.macro
     if not 0 <= k < len(om):
-        raise InputError(f"--macro must be in 0..{len(om) - 1}", field="--macro")
-    feature_sheet(batch.balls[0], batch.on_table[0], om[k], table, args.output)
+        raise InputError(f"must be in 0..{len(om) - 1} for this state", field="--macro")
+    with Outputs() as out:
+        feature_sheet(batch.balls[0], batch.on_table[0], om[k], table, out.path(args.output))
     print(f"macro {k} of {len(om)}: {om[k].name}; wrote {args.output}")
     return 0
 
 
 def cmd_render(args) -> int:
+    check_output(args.output, "--output", (".png",))
     batch = load_shots(args.input, args.table)
     if args.shot not in batch.ids:
         raise InputError(f"no shot with id {args.shot!r} in {args.input}", field="--shot")
     k = batch.ids.index(args.shot)
     table = make_table(batch.table)
+    one = batch.part(k, k + 1)
+    _checked(one, table, args.input)
     _noise(batch.noise)
     _set_arch(args)
     res = run_shots(batch, table, [k], trace=True)  # the file's noise: the path simulate gives
     a = res.actions[0]  # as played
     title = f"{args.shot}: V0={a[0]:.2f} phi={a[1]:.1f} theta={a[2]:.0f} a={a[3]:.2f} b={a[4]:.2f}"
-    pic = shot_picture(batch.balls[[k]], batch.on_table[[k]], res, 0, title, args.scale)
+    pic = shot_picture(one.balls, one.on_table, res, 0, title, args.scale)
     if is_noisy(batch.noise):
         pic.text(f"as played under {batch.noise} noise, seed {batch.seed}", row=1)
-    pic.save(args.output)
+    with Outputs() as out:
+        pic.save(out.path(args.output))
     print(f"wrote {args.output}")
     return 0
+
+
+class Parser(argparse.ArgumentParser):
+    """argparse, with a mistake reported in one line (not the whole usage) and exit 2."""
+
+    def error(self, message):
+        message = " ".join(message.split())
+        self.exit(2, f"{self.prog}: error: {message} (see {self.prog} --help)\n")
 
 
 def command(sub, name: str, help_: str, func) -> argparse.ArgumentParser:
@@ -206,15 +263,26 @@ def add_simulate(sub) -> None:
         cmd_simulate,
     )
     s.add_argument("--input", required=True, help="shots JSON (see README: 'Shot files')")
-    s.add_argument("--output", required=True, help="results JSON to write")
+    s.add_argument(
+        "--output", required=True, help="results JSON to write (.json; folders are made)"
+    )
     s.add_argument("--table", choices=["9ft", "7ft"], help="override the file's table")
     s.add_argument(
         "--arch", choices=["cpu", "cuda"], help="Taichi backend (default: cuda if present)"
     )
     s.add_argument(
-        "--trace", action="store_true", help="add each ball's sampled path [[x, y], ...]"
+        "--trace",
+        action="store_true",
+        help="add each ball's sampled path [[x, y], ...]; traced shots are simulated "
+        f"{TRACE_CHUNK} at a time, so the event buffers stay bounded whatever the number "
+        "of shots (the file takes about 40 kB a shot of three balls at the default step)",
     )
-    s.add_argument("--trace-step", type=float, default=0.02, help="path sampling step in s (0.02)")
+    s.add_argument(
+        "--trace-step",
+        type=_number_in(TRACE_STEP_MIN, math.inf, "s"),
+        default=0.02,
+        help=f"path sampling step in s (0.02; at least {TRACE_STEP_MIN:g})",
+    )
     s.add_argument(
         "--rules",
         choices=["nine-ball"],
@@ -232,10 +300,15 @@ def add_render(sub) -> None:
     )
     r.add_argument("--input", required=True, help="shots JSON")
     r.add_argument("--shot", required=True, help="id of the shot to draw")
-    r.add_argument("--output", required=True, help="PNG to write")
+    r.add_argument("--output", required=True, help="PNG to write (.png; folders are made)")
     r.add_argument("--table", choices=["9ft", "7ft"], help="override the file's table")
     r.add_argument("--arch", choices=["cpu", "cuda"], help="Taichi backend")
-    r.add_argument("--scale", type=float, default=300.0, help="pixels per metre (300)")
+    r.add_argument(
+        "--scale",
+        type=_number_in(*SCALE_RANGE, "pixels per metre"),
+        default=300.0,
+        help=f"pixels per metre (300; {SCALE_RANGE[0]:g} to {SCALE_RANGE[1]:g})",
+    )
 
 
 def add_eval(sub) -> None:
@@ -253,15 +326,22 @@ def add_eval(sub) -> None:
         "greedy:sweep=true, mcts:robust=64,sweep=false",
     )
     e.add_argument("--games", type=_positive, default=200, help="games to play (200)")
-    e.add_argument("--seed", type=int, default=0, help="seed: the same seed replays the same games")
+    e.add_argument(
+        "--seed",
+        type=_seed,
+        default=0,
+        help="seed in [0, 2^64): the same seed replays the same games",
+    )
     e.add_argument(
         "--noise",
         default="fastfiz",
         help="execution noise of the shots: fastfiz (default, the computer-pool tournaments'), "
         "none, fastfiz*0.5",
     )
-    e.add_argument("--json", help="write the summary JSON here (and a PNG beside it)")
-    e.add_argument("--png", help="write the distribution plot here")
+    e.add_argument(
+        "--json", help="write the summary JSON here (.json; and a PNG beside it unless --png)"
+    )
+    e.add_argument("--png", help="write the distribution plot here (.png)")
     e.add_argument(
         "--checkpoint",
         help="rl only: a training checkpoint or weights file (default: the shipped weights)",
@@ -279,7 +359,7 @@ def add_play(sub) -> None:
         cmd_play,
     )
     pl.add_argument("--agent", default="greedy", help="as for eval: a name, options after ':'")
-    pl.add_argument("--seed", type=int, default=0)
+    pl.add_argument("--seed", type=_seed, default=0, help="seed in [0, 2^64)")
     pl.add_argument(
         "--noise", default="fastfiz", help="execution noise: fastfiz (default), none, fastfiz*0.5"
     )
@@ -287,7 +367,9 @@ def add_play(sub) -> None:
     pl.add_argument(
         "--mode", choices=["fps", "event"], default="fps", help="a frame per time step or per event"
     )
-    pl.add_argument("--fps", type=_positive, default=20)
+    pl.add_argument(
+        "--fps", type=_positive, default=20, help=f"frames per second (20; at most {FPS_MAX})"
+    )
     pl.add_argument(
         "--checkpoint",
         help="rl only: a training checkpoint or weights file (default: the shipped weights)",
@@ -305,7 +387,7 @@ def add_features(sub) -> None:
     )
     f.add_argument("--state", required=True, help='state JSON: {"balls": {"cue": [x, y], ...}}')
     f.add_argument("--macro", type=int, default=0, help="which macro of Omega(s) (0 = easiest)")
-    f.add_argument("--output", required=True, help="PNG sheet to write")
+    f.add_argument("--output", required=True, help="PNG sheet to write (.png)")
 
 
 BUILTIN = {
@@ -329,7 +411,7 @@ def _commands() -> dict:
 
 
 def build_parser() -> argparse.ArgumentParser:
-    p = argparse.ArgumentParser(
+    p = Parser(
         prog="ninepool",
         description="ninepool: a batched pool simulator and an agent that learns nine-ball.",
         epilog=UNITS,
@@ -346,6 +428,32 @@ def build_parser() -> argparse.ArgumentParser:
                 continue
         add(sub)
     return p
+
+
+def _number_in(lo: float, hi: float, unit: str):
+    """An argparse type: a finite number in [lo, hi]."""
+
+    def parse(text):
+        try:
+            v = float(text)
+        except ValueError:
+            v = math.nan
+        if not (math.isfinite(v) and lo <= v <= hi):
+            span = f"at least {lo:g}" if hi == math.inf else f"from {lo:g} to {hi:g}"
+            raise argparse.ArgumentTypeError(f"must be a number {span} {unit}, not {text!r}")
+        return v
+
+    return parse
+
+
+def _seed(text):
+    try:
+        v = int(text)
+    except ValueError:
+        v = -1
+    if not 0 <= v <= SEED_MAX:
+        raise argparse.ArgumentTypeError(f"must be an integer in [0, 2^64), not {text!r}")
+    return v
 
 
 def _positive(s):
@@ -368,7 +476,8 @@ def main(argv=None) -> int:
     try:
         return args.func(args)
     except NinepoolError as e:
-        print(f"ninepool {args.command}: error: {e}", file=sys.stderr)
+        message = " ".join(str(e).split())  # one line, whatever the message quotes
+        print(f"ninepool {args.command}: error: {message}", file=sys.stderr)
         return 2
     except KeyboardInterrupt:
         print("interrupted", file=sys.stderr)
