@@ -2,8 +2,9 @@
 
 A weights file holds only what playing needs: the online network's parameters, its
 ``NetConfig``, the training config (the player's search, Omega(s) size and sweeps) and a
-``provenance`` record (config, commit, games, tuples, Adam steps, the evaluation that measured
-it). ``ninepool eval/play --agent rl`` load ``DEFAULT`` when no ``--checkpoint`` is given.
+``provenance`` record (commit, games, tuples, Adam steps, the parameters' SHA-256); the JSON
+beside it holds the same record plus the evaluation that measured it. ``ninepool eval/play
+--agent rl`` load ``DEFAULT`` when no ``--checkpoint`` is given.
 
     python -m learn.weights runs/reference/ckpt.pt learn/weights/cpu_fastfiz.pt \\
         --eval runs/reference/compare.json --commit $(git rev-parse --short HEAD)
@@ -58,12 +59,14 @@ def export(checkpoint: str, out: str, provenance: dict) -> dict:
         "counters": counters,
         "sha256": _digest(state),
     }
+    # The evaluation goes in the JSON beside the file only, so recording a new one (export
+    # again with --eval) leaves the weights file byte for byte the same.
     payload = {
         "format": WEIGHTS_FORMAT,
         "net": state,
         "net_config": ck["net_config"],
         "config": ck["extra"]["config"],
-        "provenance": prov,
+        "provenance": {k: v for k, v in prov.items() if k != "evaluation"},
     }
     buf = io.BytesIO()
     torch.save(payload, buf)

@@ -37,6 +37,10 @@ def test_exported_weights_hold_the_checkpoints_net_and_play_the_same_games(ckpt,
     prov = json.loads((tmp_path / "w.json").read_text())
     assert prov["commit"] == "abc" and prov["adam_steps"] > 0
     assert "run_out" not in prov["evaluation"]["agents"][0]  # per-game lists stay out
+    # Recording an evaluation again leaves the weights file byte for byte the same.
+    before = out.read_bytes()
+    assert weights.main([str(ckpt), str(out), "--commit", "abc"]) == 0
+    assert out.read_bytes() == before
     net_a, cfg_a = load_player(str(ckpt))
     net_b, cfg_b = load_player(str(out))
     assert cfg_a.to_dict() == cfg_b.to_dict()
@@ -74,9 +78,13 @@ def test_rl_without_a_checkpoint_plays_the_shipped_weights():
     assert os.path.getsize(weights.DEFAULT) < 8e6  # a few MB
     payload = weights.read(weights.DEFAULT)
     prov = payload["provenance"]
-    for key in ("commit", "adam_steps", "counters", "evaluation", "sha256"):
+    for key in ("commit", "adam_steps", "counters", "sha256"):
         assert key in prov, key
     assert prov["counters"]["games"] > 0 and prov["counters"]["tuples"] > 0
+    # The JSON beside it: the same record plus the paired evaluation of these parameters.
+    side = json.loads(Path(weights.DEFAULT).with_suffix(".json").read_text())
+    assert side["sha256"] == prov["sha256"] and side["evaluation"]["games"] >= 500
+    assert {"rl (shipped)", "mcts"} <= {row["agent"] for row in side["evaluation"]["agents"]}
     agent = RLAgent(noise="fastfiz")
     assert agent.config.robust > 0
     r = play_run(agent, 0, 3, "fastfiz")
