@@ -22,6 +22,7 @@ import tempfile
 
 import torch
 
+from learn.learner import read_checkpoint
 from ninepool_ti import ConfigError
 
 WEIGHTS_FORMAT = "ninepool-weights-1"
@@ -44,8 +45,6 @@ def _digest(state: dict) -> str:
 def export(checkpoint: str, out: str, provenance: dict) -> dict:
     """Write the weights file ``out`` from a training checkpoint; returns its provenance
     (``provenance`` plus the run's counters and the parameters' SHA-256)."""
-    from learn.learner import read_checkpoint
-
     ck = read_checkpoint(checkpoint)
     state = {k: v.float() for k, v in ck["learner"]["net"].items()}
     counters = dict(ck["extra"].get("counters", {}))

@@ -301,7 +301,7 @@ def _no_work(*a, **kw):
         (["--set", "learner.betas=[0.9, 1.5]"], "learner.betas must be in [0, 1)"),
         (["--set", "selfplay.exploration_macro_eps=.nan"], "must be a finite number"),
         (["--set", "selfplay.noise=fastfizz"], "selfplay.noise: unknown noise model 'fastfizz'"),
-        (["--set", "selfplay.noise=fastfiz*-1"], "selfplay.noise 'fastfiz*-1' must scale"),
+        (["--set", "selfplay.noise=fastfiz*-1"], "selfplay.noise: noise scale must be a number in"),
         (["--set", "net.height=100"], "net.height must be 125"),
         (["--set", "train.threads=two"], "train.threads must be a number"),
         (["--iterations", "-3"], "--iterations must be 1 or more, not -3"),
