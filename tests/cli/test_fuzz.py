@@ -206,6 +206,7 @@ def test_three_hundred_mutated_files_in_process(tmp_path, capsys):
     assert outcomes["ok"] >= 10 and outcomes["refused"] >= 200, outcomes
 
 
+@pytest.mark.slow  # 4 interpreters each importing torch and Taichi: 15-140 s on this machine
 def test_a_handful_through_a_real_process(tmp_path):
     """Real exit codes and stderr (where warnings and tracebacks print): three mutated files
     and the valid one, run side by side."""
