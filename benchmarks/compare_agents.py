@@ -57,33 +57,18 @@ def ratio_ci(a, b, draws: int = 4000, seed: int = 0):
     return float(point), (float(lo), float(hi))
 
 
-def fig6(rows, games: int, title: str, path: str) -> None:
-    """Grouped bars: the share of games with k balls pocketed in a row (0..8) and run-outs."""
-    import matplotlib  # heavy: only with --png
+def fig6(rows, games: int, noise: str, title: str, path: str) -> None:
+    """The paper's Fig. 6 for the compared agents, drawn by ``ninepool_ti.io.plots.plot_hist``
+    (the figure ``eval`` and training draw): balls pocketed in a row, run-outs last."""
+    from ninepool_ti.io.plots import plot_hist
 
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt  # heavy: only with --png
-
-    labels = [str(k) for k in range(9)] + ["run out"]
-    fig, ax = plt.subplots(figsize=(9, 4.2), dpi=120)
-    width = 0.8 / len(rows)
-    for j, r in enumerate(rows):
-        counts = np.zeros(10)
+    summaries = []
+    for r in rows:
+        hist = np.zeros(10, np.int64)
         for pocketed, out in zip(r["pocketed"], r["run_out"]):
-            counts[9 if out else min(pocketed, 8)] += 1
-        x = np.arange(10) + (j - (len(rows) - 1) / 2) * width
-        ax.bar(
-            x, 100 * counts / games, width, label=f"{r['agent']}: run-out {r['run_out_rate']:.1%}"
-        )
-    ax.set_xticks(np.arange(10), labels)
-    ax.set_xlabel("balls pocketed in a row (the shooter's run after the break)")
-    ax.set_ylabel("% of games")
-    ax.set_title(title)
-    ax.legend(loc="upper center")
-    ax.grid(axis="y", alpha=0.3)
-    fig.tight_layout()
-    fig.savefig(path)
-    plt.close(fig)
+            hist[9 if out else min(pocketed, 8)] += 1  # as game.runout.evaluate bins them
+        summaries.append(dict(r, consecutive_hist=hist.tolist(), noise=noise, games=games))
+    plot_hist(summaries, path, title=title)
 
 
 def main():
@@ -211,6 +196,7 @@ def report(args, rows) -> None:
         fig6(
             rows,
             args.games,
+            args.noise,
             f"{args.games} paired games, seed {args.seed}, noise {args.noise}",
             args.png,
         )
