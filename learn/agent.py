@@ -26,8 +26,8 @@ def load_player(checkpoint: str, device: str = "cpu"):
     file (``learn.weights``)."""
     if not os.path.exists(checkpoint):
         raise ConfigError(f"no such checkpoint: {checkpoint}")
-    if weights.is_weights_file(checkpoint):
-        payload = weights.read(checkpoint, device)
+    payload = weights.read_if_weights(checkpoint, device)
+    if payload is not None:
         net = build_net(payload["net_config"])
         net.load_state_dict(payload["net"])
         return net.to(device).eval(), from_dict(payload["config"], checkpoint)

@@ -92,20 +92,30 @@ def read(path: str, device: str = "cpu") -> dict:
         payload = torch.load(path, map_location=device, weights_only=True)
     except Exception as e:  # a truncated or foreign file
         raise ConfigError(f"cannot read weights {path}: {e}") from None
-    if not isinstance(payload, dict) or payload.get("format") != WEIGHTS_FORMAT:
+    payload = _checked(payload, path)
+    if payload is None:
         raise ConfigError(f"{path} is not a {WEIGHTS_FORMAT} file")
-    if _digest(payload["net"]) != payload["provenance"].get("sha256"):
-        raise ConfigError(f"{path} is damaged: its parameters do not match their SHA-256")
     return payload
 
 
-def is_weights_file(path: str) -> bool:
-    """True if ``path`` is a weights file rather than a training checkpoint."""
+def read_if_weights(path: str, device: str = "cpu"):
+    """``read(path)`` if ``path`` is a weights file, else None (a training checkpoint, say),
+    loading the file once."""
     try:
-        payload = torch.load(path, map_location="cpu", weights_only=True)
+        payload = torch.load(path, map_location=device, weights_only=True)
     except Exception:
-        return False
-    return isinstance(payload, dict) and payload.get("format") == WEIGHTS_FORMAT
+        return None
+    return _checked(payload, path)
+
+
+def _checked(payload, path: str):
+    """``payload`` if it is a weights file's (None if it is not one); a weights file whose
+    parameters do not match their SHA-256 is a ConfigError."""
+    if not isinstance(payload, dict) or payload.get("format") != WEIGHTS_FORMAT:
+        return None
+    if _digest(payload["net"]) != payload["provenance"].get("sha256"):
+        raise ConfigError(f"{path} is damaged: its parameters do not match their SHA-256")
+    return payload
 
 
 def main(argv=None) -> int:
