@@ -140,14 +140,15 @@ class RobustReplays:
     value: np.ndarray  # [C * M] float64 r + gamma * max Q(s', .)
     next_state: List[Any]  # [C * M] opaque states s'
 
-    def concat(self, other: "RobustReplays", offset: int) -> "RobustReplays":
-        """These rows then ``other``'s, whose candidates are shifted by ``offset``."""
+    @staticmethod
+    def concat(parts: Sequence["RobustReplays"]) -> "RobustReplays":
+        """The rows of ``parts`` one after the other."""
         return RobustReplays(
-            np.concatenate([self.candidate, other.candidate + offset]),
-            np.concatenate([self.reward, other.reward]),
-            np.concatenate([self.terminal, other.terminal]),
-            np.concatenate([self.value, other.value]),
-            list(self.next_state) + list(other.next_state),
+            np.concatenate([p.candidate for p in parts]),
+            np.concatenate([p.reward for p in parts]),
+            np.concatenate([p.terminal for p in parts]),
+            np.concatenate([p.value for p in parts]),
+            [x for p in parts for x in p.next_state],
         )
 
 
@@ -642,7 +643,7 @@ def _decide(
                 )
             else:
                 # One simulate_noisy call per macro among the candidates (ascending index).
-                order_rows = []
+                parts = []
                 for k in np.unique(owners):
                     rows = owners == k
                     robust_values[rows], part = _robust_values(
@@ -658,10 +659,8 @@ def _decide(
                     # Candidate indices of ``part`` are local to ``rows``: map them back.
                     where = np.flatnonzero(rows)
                     part = dataclasses.replace(part, candidate=where[part.candidate])
-                    order_rows.append(part)
-                replays = order_rows[0]
-                for part in order_rows[1:]:
-                    replays = replays.concat(part, 0)
+                    parts.append(part)
+                replays = RobustReplays.concat(parts)
             pick = int(np.argmax(robust_values))
             child = int(robust_children[pick])
             value = float(robust_values[pick])

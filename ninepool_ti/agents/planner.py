@@ -107,7 +107,7 @@ class MCTSAgent(PlannerAgent):
         config = SearchConfig(
             batch_size=batch_size,
             max_steps=max_steps,
-            robust=robust or (32 if noisy else 0),
+            robust=robust or (NOISY_ROBUST["robust"] if noisy else 0),
             robust_candidates=robust_candidates,
             robust_across_macros=noisy,
             # A sweep macro's policy is an exact shot found by simulation: try it as is.
