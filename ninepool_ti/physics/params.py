@@ -82,6 +82,21 @@ class PhysicsParams:
         if not b.R <= self.cushion_height < 2 * b.R:
             raise ConfigError("cushion_height must lie in [R, 2R)")
 
+    @property
+    def cushion_clearance(self) -> float:
+        """Horizontal distance (m) from a ball's centre to a nose edge (a rail line, or a jaw
+        circle) when they touch: the nearest a resting ball can be to a cushion.
+
+        Nose edges are at height h. pooltool 0.6.0 detects contact with the centre at R
+        (horizontally) from a rail line, R + r from a jaw circle, and takes the normal from the
+        rail line, or the jaw's centre, to the ball centre. "exact": the centre is at R from the
+        edge in 3-D, so sqrt(R^2 - (h - R)^2) from it horizontally; the normal is radial.
+        """
+        R = self.ball.R
+        if self.cushion_geometry == "exact":
+            return float(np.sqrt(R**2 - (self.cushion_height - R) ** 2))
+        return R
+
     def replace(self, **kw) -> "PhysicsParams":
         return replace(self, **kw)
 
@@ -100,14 +115,9 @@ class PhysicsParams:
         p[L.P_BB_MODEL] = BALL_BALL_MODELS.index(self.ball_ball)
         p[L.P_CU_MODEL] = CUSHION_MODELS.index(self.cushion)
         p[L.P_OMEGA_RATIO] = self.omega_ratio
-        # Nose edges are at height h. pooltool 0.6.0 detects contact with the centre at R
-        # (horizontally) from a rail line, R + r from a jaw circle, and takes the normal from the
-        # rail line, or the jaw's centre, to the ball centre. "exact": the centre is at R from
-        # the edge in 3-D, so sqrt(R^2 - (h - R)^2) from it horizontally; the normal is radial.
-        dz = self.cushion_height - b.R
         exact = self.cushion_geometry == "exact"
-        p[L.P_CU_DET] = float(np.sqrt(b.R**2 - dz**2)) if exact else b.R
-        p[L.P_CU_DZ] = dz
+        p[L.P_CU_DET] = self.cushion_clearance
+        p[L.P_CU_DZ] = self.cushion_height - b.R
         p[L.P_CU_JAW_C] = 0.0 if exact else 1.0
         p[L.P_MAX_EVENTS] = self.max_events
         return p

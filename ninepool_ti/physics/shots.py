@@ -18,7 +18,7 @@ from ninepool_ti.physics.kernels import layout as L
 from ninepool_ti.physics.kernels.simulate import simulate_kernel
 from ninepool_ti.physics.noise import get_noise
 from ninepool_ti.physics.params import DEFAULT, PhysicsParams
-from ninepool_ti.physics.table import BALL_IDS, Table, make_table
+from ninepool_ti.physics.table import BALL_IDS, PLACE_MESSAGES, PLACE_OK, Table, make_table
 
 OVERLAP_TOL = 1e-9  # m: touching balls (a frozen rack) may overlap by rounding only
 DEFAULT_TRACE_LEN = 1024
@@ -124,14 +124,13 @@ def validate(
         if mask.any():
             s = int(np.argmax(mask))
             raise InputError(msg, ids[s], fld if "." in fld else f"action.{fld}")
-    ok = table.on_cloth(balls, R) | ~on_table
-    if not ok.all():
-        s, b = np.argwhere(~ok)[0]
-        raise InputError(
-            "ball is off the cloth, inside a cushion or over a pocket",
-            ids[s],
-            f"balls.{BALL_IDS[b]}",
-        )
+    # Where a ball can rest (Table.placement): inside the outline, at least the contact
+    # distance from every nose and jaw, its centre outside the pocket circles.
+    place = np.zeros(on_table.shape, np.int8)
+    place[on_table] = table.placement(balls[on_table], params.cushion_clearance)
+    if place.any():
+        s, b = np.argwhere(place != PLACE_OK)[0]
+        raise InputError(PLACE_MESSAGES[place[s, b]], ids[s], f"balls.{BALL_IDS[b]}")
     iu = np.triu_indices(L.NB, 1)
     diff = balls[:, iu[0]] - balls[:, iu[1]]
     d2 = np.einsum("npk,npk->np", diff, diff)

@@ -86,7 +86,25 @@ class Table:
             )
         return env
 
-    # ----- placement checks -------------------------------------------------------------
+    # ----- the playing area -------------------------------------------------------------
+    def _outline_cache(self):
+        cache = self.__dict__.setdefault("_outline", {})
+        if not cache:
+            cache["polygon"], cache["sides"] = trace_outline(self.linear, self.jaws, self.pockets)
+        return cache
+
+    @property
+    def outline(self) -> np.ndarray:
+        """[K, 2] the cloth's outline, counter-clockwise (see ``trace_outline``)."""
+        return self._outline_cache()["polygon"]
+
+    @property
+    def nose_sides(self) -> np.ndarray:
+        """[n_linear] +1 where the cloth lies left of a nose going (x1, y1) -> (x2, y2), else -1.
+
+        A ball meets a nose only from this side."""
+        return self._outline_cache()["sides"]
+
     def clearance(self, xy: np.ndarray) -> np.ndarray:
         """Distance from ball centres ``xy`` [..., 2] to the nearest cushion nose or jaw (m)."""
         xy = np.asarray(xy, dtype=np.float64)
@@ -107,26 +125,109 @@ class Table:
         dist = np.linalg.norm(xy[..., None, :] - self.pockets[:, :2], axis=-1)
         return (dist < self.pockets[:, 2]).any(-1)
 
-    def on_cloth(self, xy: np.ndarray, R: float, tol: float = 1e-9) -> np.ndarray:
-        """True where a ball of radius R can rest with its centre at ``xy`` [..., 2].
+    def inside_outline(self, xy: np.ndarray) -> np.ndarray:
+        """True where ``xy`` [..., 2] lies inside the outline (even-odd rule)."""
+        xy = np.asarray(xy, dtype=np.float64)
+        a = self.outline
+        b = np.roll(a, -1, axis=0)
+        x, y = xy[..., 0:1], xy[..., 1:2]
+        crosses = (a[:, 1] > y) != (b[:, 1] > y)
+        with np.errstate(divide="ignore", invalid="ignore"):
+            xc = a[:, 0] + (y - a[:, 1]) * (b[:, 0] - a[:, 0]) / (b[:, 1] - a[:, 1])
+        return (crosses & (x < xc)).sum(-1) % 2 == 1
 
-        Inside the nose rectangle shrunk by R is always fine; nearer the noses (or in a pocket
-        mouth beyond them) a ball must clear every cushion and jaw and stay out of the pockets.
+    def placement(self, xy: np.ndarray, clearance: float, tol: float = 1e-9) -> np.ndarray:
+        """Where a ball centre ``xy`` [..., 2] can rest: int8 codes, 0 ``PLACE_OK``, else
+        ``PLACE_OFF`` (outside the outline: behind a cushion or a pocket), ``PLACE_CUSHION``
+        (nearer than ``clearance`` less ``tol`` to a nose or jaw) or ``PLACE_POCKET`` (its centre
+        inside a pocket circle, where it drops).
+
+        ``clearance`` is the horizontal centre-to-nose distance at contact
+        (``PhysicsParams.cushion_clearance``; R for pooltool's geometry). The cloth is the
+        inside of the outline; the pocket mouths are cloth up to the pocket circles.
         """
         xy = np.asarray(xy, dtype=np.float64)
         x, y = xy[..., 0], xy[..., 1]
-        out = (x >= R - tol) & (x <= self.w - R + tol) & (y >= R - tol) & (y <= self.l - R + tol)
-        edge = ~out
+        c = clearance - tol
+        code = np.zeros(xy.shape[:-1], np.int8)
+        # The nose rectangle shrunk by the clearance is clear of every nose, jaw and pocket on
+        # these tables (tests/physics/test_table.py checks it): only the rest needs the test.
+        edge = ~((x >= c) & (x <= self.w - c) & (y >= c) & (y <= self.l - c))
+        lo, hi = self.outline.min(0), self.outline.max(0)
+        box = (x > lo[0]) & (x < hi[0]) & (y > lo[1]) & (y < hi[1])
+        code[~box] = PLACE_OFF  # (no arithmetic on far-off or huge coordinates)
+        edge &= box
         if edge.any():
-            # Only the few balls near a nose need the exact test.
             p = xy[edge]
-            inside_rect = (p[:, 0] > 0) & (p[:, 0] < self.w) & (p[:, 1] > 0) & (p[:, 1] < self.l)
-            # Beyond the nose lines only the pocket mouths are cloth: near a pocket centre.
-            dpk = np.linalg.norm(p[:, None, :] - self.pockets[:, :2], axis=-1)
-            mouth = (dpk < self.pockets[:, 2] + 2.0 * R).any(-1)
-            clear = self.clearance(p) >= R - tol
-            out[edge] = clear & (inside_rect | mouth) & ~self.in_pocket(p)
-        return out
+            sub = np.zeros(len(p), np.int8)
+            sub[self.clearance(p) < c] = PLACE_CUSHION
+            sub[self.in_pocket(p)] = PLACE_POCKET
+            sub[~self.inside_outline(p)] = PLACE_OFF
+            code[edge] = sub
+        return code
+
+    def on_cloth(self, xy: np.ndarray, R: float, tol: float = 1e-9) -> np.ndarray:
+        """True where a ball can rest with its centre at ``xy`` [..., 2], at least ``R`` (less
+        ``tol``) from every nose and jaw (``placement`` == PLACE_OK)."""
+        return self.placement(xy, R, tol) == PLACE_OK
+
+
+PLACE_OK, PLACE_OFF, PLACE_CUSHION, PLACE_POCKET = 0, 1, 2, 3
+PLACE_MESSAGES = {
+    PLACE_OFF: "ball is off the playing area (behind a cushion or a pocket)",
+    PLACE_CUSHION: "ball is inside a cushion (nearer to a nose or jaw than a touching ball)",
+    PLACE_POCKET: "ball is over a pocket (its centre inside the pocket circle)",
+}
+
+
+def trace_outline(linear: np.ndarray, jaws: np.ndarray, pockets: np.ndarray, tol: float = 1e-6):
+    """The cloth's outline polygon and the cloth side of every nose.
+
+    Going round the table the noses follow one another: two noses that end on the same jaw
+    circle are joined there (by the chord; a ball centre near it is within a jaw's reach anyway),
+    and the two pocket walls whose other ends lie nearest a pocket are joined through the
+    pocket's centre (the ball drops before it gets behind the pocket). Returns the polygon
+    [K, 2], counter-clockwise, and [n_linear] sides: +1 where the cloth lies left of (x1, y1) ->
+    (x2, y2). Raises ValueError for a table whose noses do not close up this way.
+    """
+    ends = linear.reshape(-1, 2, 2)  # [n, end, xy]
+    n = len(ends)
+    partner = {}  # (seg, end) -> (seg, end, pocket index or -1)
+    on_jaw = {}
+    for k in range(n):
+        for e in range(2):
+            d = np.abs(np.linalg.norm(ends[k, e] - jaws[:, :2], axis=1) - jaws[:, 2])
+            j = int(np.argmin(d)) if len(jaws) else -1
+            if j >= 0 and d[j] <= tol:
+                on_jaw.setdefault(("jaw", j), []).append((k, e))
+            else:
+                q = int(np.argmin(np.linalg.norm(ends[k, e] - pockets[:, :2], axis=1)))
+                on_jaw.setdefault(("pocket", q), []).append((k, e))
+    for (kind, q), members in on_jaw.items():
+        if len(members) != 2:
+            raise ValueError(f"{kind} {q} joins {len(members)} nose ends, not 2")
+        (k1, e1), (k2, e2) = members
+        via = q if kind == "pocket" else -1
+        partner[(k1, e1)] = (k2, e2, via)
+        partner[(k2, e2)] = (k1, e1, via)
+    poly, forward = [], np.zeros(n)
+    k, e = 0, 0
+    for _ in range(n):
+        if forward[k] != 0:
+            break
+        forward[k] = 1.0 if e == 0 else -1.0
+        poly += [ends[k, e], ends[k, 1 - e]]
+        k, e, via = partner[(k, 1 - e)]
+        if via >= 0:
+            poly.append(pockets[via, :2])
+    if (forward == 0).any() or (k, e) != (0, 0):
+        raise ValueError("the cushion noses do not form one closed outline")
+    poly = np.array(poly)
+    nxt = np.roll(poly, -1, axis=0)
+    area = 0.5 * (poly[:, 0] * nxt[:, 1] - nxt[:, 0] * poly[:, 1]).sum()
+    if area < 0:
+        return poly[::-1].copy(), -forward
+    return poly, forward
 
 
 def _load_9ft() -> dict:

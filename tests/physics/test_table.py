@@ -3,6 +3,8 @@ import pytest
 
 from ninepool_ti import InputError, make_table
 from ninepool_ti.game.racks import rack_nine
+from ninepool_ti.physics.params import DEFAULT
+from ninepool_ti.physics.table import PLACE_OK
 
 R = 0.028575
 
@@ -35,14 +37,15 @@ def test_rack_is_frozen_with_one_on_the_foot_spot_and_nine_in_the_middle():
 
 
 def test_kernel_env_is_the_head_then_the_table_built_once_per_key():
-    from ninepool_ti.physics.params import DEFAULT, PhysicsParams
+    from ninepool_ti.physics.params import PhysicsParams
 
     t = make_table("7ft")
     env = t.kernel_env((1.0, 2.0))
     n_lin, n_jaw = len(t.linear), len(t.jaws)
     assert env[:4].tolist() == [1.0, 2.0, n_lin, n_jaw]
     np.testing.assert_array_equal(env[4 : 4 + 4 * n_lin], t.linear.ravel())
-    np.testing.assert_array_equal(env[-18:], t.pockets.ravel())
+    pk = 4 + 4 * n_lin + 3 * n_jaw
+    np.testing.assert_array_equal(env[pk:], t.pockets.ravel())
     assert t.kernel_env((1.0, 2.0)) is env  # cached on the table
     assert t.kernel_env((1.0, 3.0))[1] == 3.0
     other = PhysicsParams(max_events=7)
@@ -58,3 +61,109 @@ def test_kernel_env_needs_a_key_for_a_callable_head():
         table.kernel_env(lambda: [1.0, 2.0])
     env = table.kernel_env(lambda: [1.0, 2.0], key="k")
     assert env[:2].tolist() == [1.0, 2.0] and table.kernel_env(lambda: [9.0], key="k") is env
+
+
+# ----- the playing area ------------------------------------------------------------------
+CLEARANCES = {
+    "pooltool": DEFAULT.cushion_clearance,
+    "exact": DEFAULT.replace(cushion_geometry="exact").cushion_clearance,
+}
+
+
+@pytest.mark.parametrize("name", ["9ft", "7ft"])
+@pytest.mark.parametrize("geometry", ["pooltool", "exact"])
+def test_the_playing_area_is_the_cloth_a_ball_can_reach_from_the_middle(name, geometry):
+    # The definition, by a flood fill on a 2.5 mm grid: a ball centre may go wherever it keeps the
+    # contact distance from every nose and jaw and stays out of the pocket circles; what it can
+    # reach from the middle of the table is where it can rest. Table.placement must agree away
+    # from the boundaries (two cells either side are not judged).
+    from scipy import ndimage
+
+    t, c, h = make_table(name), CLEARANCES[geometry], 0.0025
+    lo, hi = t.outline.min(0) - 0.05, t.outline.max(0) + 0.05
+    gx, gy = np.arange(lo[0], hi[0], h), np.arange(lo[1], hi[1], h)
+    xy = np.stack(np.meshgrid(gx, gy, indexing="ij"), -1)
+    x, y = xy[..., 0], xy[..., 1]
+    # Deep inside the nose rectangle everything is free: compute the rim only.
+    rim = np.minimum.reduce([x, t.w - x, y, t.l - y]) < 0.15
+    gap = np.full(x.shape, 1.0)
+    dpk = np.full(x.shape, 1.0)
+    gap[rim] = t.clearance(xy[rim]) - c
+    d = np.linalg.norm(xy[rim][:, None] - t.pockets[:, :2], axis=-1) - t.pockets[:, 2]
+    dpk[rim] = d.min(-1)
+    free = (gap >= 0) & (dpk >= 0)
+    labels, _ = ndimage.label(free)
+    reach = labels == labels[len(gx) // 2, len(gy) // 2]
+    judged = (np.abs(gap) > 2 * h) & (np.abs(dpk) > 2 * h)
+    ok = t.placement(xy, c) == PLACE_OK
+    assert (ok[judged] == reach[judged]).all()
+    # The mouths count: some of the reachable cloth lies beyond the nose lines.
+    beyond = (x < 0) | (x > t.w) | (y < 0) | (y > t.l)
+    assert (reach & beyond & judged).sum() > 20
+
+
+@pytest.mark.parametrize("name", ["9ft", "7ft"])
+def test_every_nose_faces_the_cloth_on_its_side(name):
+    t = make_table(name)
+    p1, d = t.linear[:, :2], t.linear[:, 2:] - t.linear[:, :2]
+    left = np.stack([-d[:, 1], d[:, 0]], 1) / np.hypot(*d.T)[:, None]
+    mid = p1 + 0.5 * d
+    cloth = t.nose_sides[:, None] * left
+    assert t.inside_outline(mid + 2e-3 * cloth).all()
+    assert not t.inside_outline(mid - 2e-3 * cloth).any()
+
+
+TW, TL = 1.27, 2.54
+
+
+@pytest.mark.parametrize(
+    "xy, message",
+    [
+        ((-0.15, TL / 2), "off the playing area"),  # 15 cm behind the side pocket lc
+        ((TW + 0.15, TL / 2), "off the playing area"),  # and rc
+        ((-0.1, -0.1), "off the playing area"),  # behind the corner pocket lb
+        ((TW + 0.09, TL + 0.02), "off the playing area"),  # beside the corner pocket rt
+        ((-0.03, 1.1), "off the playing area"),  # behind the left rail by the side pocket
+        ((0.5, -0.2), "off the playing area"),
+        ((1e308, 0.5), "off the playing area"),
+        ((0.01, 0.5), "inside a cushion"),
+        ((-0.02, TL / 2), "over a pocket"),
+        ((0.005, 0.005), "over a pocket"),  # in the corner, over lb's circle
+    ],
+)
+def test_the_validator_rejects_a_ball_where_it_cannot_rest(xy, message):
+    from ninepool_ti.physics.shots import validate
+
+    t = make_table("9ft")
+    balls = np.zeros((3, 10, 2))
+    on = np.zeros((3, 10), bool)
+    on[:, 0] = on[:, 4] = True
+    balls[:, 0] = (0.6, 0.6)
+    balls[:, 4] = (0.3, 0.3)
+    balls[2, 4] = xy
+    act = np.tile([2.0, 0.0, 0.0, 0.0, 0.0], (3, 1))
+    with pytest.raises(InputError) as err:
+        validate(balls, on, act, t, DEFAULT, ids=["a", "b", "c"])
+    text = str(err.value)
+    assert message in text and "shot 'c'" in text and "'balls.4'" in text and "\n" not in text
+
+
+@pytest.mark.parametrize(
+    "xy",
+    [
+        (0.0214, 2.487),  # in lt's mouth, inside the left rail's line
+        (-0.003, TL / 2),  # in lc's mouth, beyond the rail line, short of the pocket circle
+        (0.03, -0.005),  # in lb's mouth, beyond the bottom rail's line
+        (R, 0.5),  # frozen on the left rail
+    ],
+)
+def test_the_validator_accepts_a_ball_in_a_pocket_mouth_short_of_the_pocket(xy):
+    from ninepool_ti.physics.shots import validate
+
+    t = make_table("9ft")
+    balls = np.zeros((1, 10, 2))
+    on = np.zeros((1, 10), bool)
+    on[0, 0] = True
+    balls[0, 0] = xy
+    assert t.placement(np.array(xy), R) == PLACE_OK
+    validate(balls, on, np.array([[2.0, 0.0, 0.0, 0.0, 0.0]]), t, DEFAULT)
