@@ -64,9 +64,9 @@ class Table:
     def kernel_env(self, head, key=None) -> np.ndarray:
         """A kernel's flat ``env`` vector: ``head`` (its constants: a vector, or a callable
         making one), the number of noses and of jaws, then the noses (x1, y1, x2, y2), jaws
-        (x, y, r) and pockets (x, y, r). Built once per ``key`` (default: ``tuple(head)``;
-        a callable ``head`` needs one) and kept on the table, which is frozen; do not write
-        into the result."""
+        (x, y, r), pockets (x, y, r) and the noses' cloth sides (``nose_sides``). Built once per
+        ``key`` (default: ``tuple(head)``; a callable ``head`` needs one) and kept on the table,
+        which is frozen; do not write into the result."""
         if key is None and callable(head):
             raise TypeError("kernel_env needs a key when head is a callable")
         cache = self.__dict__.setdefault("_kernel_env", {})
@@ -82,6 +82,7 @@ class Table:
                     lin.ravel(),
                     jaw.ravel(),
                     pk.ravel(),
+                    self.nose_sides,
                 ]
             )
         return env
@@ -102,7 +103,7 @@ class Table:
     def nose_sides(self) -> np.ndarray:
         """[n_linear] +1 where the cloth lies left of a nose going (x1, y1) -> (x2, y2), else -1.
 
-        A ball meets a nose only from this side."""
+        A ball meets a nose only from this side (the kernel reads it from ``kernel_env``)."""
         return self._outline_cache()["sides"]
 
     def clearance(self, xy: np.ndarray) -> np.ndarray:

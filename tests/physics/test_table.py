@@ -45,7 +45,8 @@ def test_kernel_env_is_the_head_then_the_table_built_once_per_key():
     assert env[:4].tolist() == [1.0, 2.0, n_lin, n_jaw]
     np.testing.assert_array_equal(env[4 : 4 + 4 * n_lin], t.linear.ravel())
     pk = 4 + 4 * n_lin + 3 * n_jaw
-    np.testing.assert_array_equal(env[pk:], t.pockets.ravel())
+    np.testing.assert_array_equal(env[pk : pk + 18], t.pockets.ravel())
+    np.testing.assert_array_equal(env[pk + 18 :], t.nose_sides)
     assert t.kernel_env((1.0, 2.0)) is env  # cached on the table
     assert t.kernel_env((1.0, 3.0))[1] == 3.0
     other = PhysicsParams(max_events=7)

@@ -55,6 +55,12 @@ def pocket_at(env: ti.template(), q, c):
 
 
 @ti.func
+def side_at(env: ti.template(), q):
+    """+1.0 where the cloth lies left of cushion nose q going (x1, y1) -> (x2, y2), else -1.0."""
+    return env[L.E_TABLE + 4 * n_lin(env) + 3 * n_jaw(env) + 3 * L.N_POCKETS + q]
+
+
+@ti.func
 def scan_ball(
     bs: ti.template(),
     bi: ti.template(),
@@ -99,13 +105,21 @@ def scan_ball(
                 s0 = nh.dot(ri - p1)
                 s1 = nh.dot(vi)
                 s2 = 0.5 * nh.dot(ai)
-                sg = 1.0 if s0 >= 0.0 else -1.0
+                # Signed distance on the cloth side: a ball beyond the line (in a pocket mouth)
+                # meets the nose only once back on the cloth side, whichever side it is on now.
+                sg = side_at(prm, k)
                 h0 = sg * s0 - Rc
-                # At the nose (h0 <= 0) and leaving it, a bounce just resolved; if the friction
-                # of the ball's spin pulls it back, it is at the nose again at the positive
-                # root of sg s2 t^2 + sg s1 t = 0 (arriving at the speed it left with).
-                tau = first_quadratic(sg * s2, sg * s1, ti.max(h0, 0.0), ti.min(win_i, best))
-                if h0 <= 0.0:
+                lam0 = th.dot(ri - p1)
+                over = lam0 >= 0.0 and lam0 <= ln
+                # Over the nose (lam0 in [0, ln]) at contact distance (h0 <= 0) and leaving it, a
+                # bounce just resolved; if the friction of the ball's spin pulls it back, it is
+                # at the nose again at the positive root of sg s2 t^2 + sg s1 t = 0 (arriving at
+                # the speed it left with). Within contact distance of the line but beyond the
+                # nose's end (a pocket mouth) the ball touches nothing: it reaches the nose when
+                # h falls back through 0 from h0 < 0 (a strong curve can bring it over the nose).
+                qc = ti.max(h0, 0.0) if over else h0
+                tau = first_quadratic(sg * s2, sg * s1, qc, ti.min(win_i, best))
+                if h0 <= 0.0 and over:
                     if sg * s1 < -L.V_APPROACH_MIN:
                         tau = 0.0  # touching and approaching: the contact is now
                     elif sg * s1 <= 0.0:
@@ -119,7 +133,7 @@ def scan_ball(
                         bi[n, i, 3] = k
         # Balls, jaws and pockets: one quartic call site for all of them (compile time).
         nj = n_jaw(prm)
-        for k in range(L.NB + nj + 6):
+        for k in range(L.NB + nj + L.N_POCKETS):
             use = 0
             A = ti.Vector([0.0, 0.0])
             B = ti.Vector([0.0, 0.0])

@@ -23,9 +23,11 @@ P_SIZE = 24
 
 # The kernel's environment vector ``env``: the parameters above (so prm[P_*] indexing holds),
 # then the number of cushion noses and of jaws, then the table: noses (x1, y1, x2, y2), jaws
-# (x, y, r), the 6 pockets (x, y, r). One array, not four: each ndarray argument costs about
-# 11-27 us a launch, which is most of a small batch's time (docs/physics.md).
+# (x, y, r), the N_POCKETS pockets (x, y, r), the noses' cloth sides (Table.nose_sides). One
+# array, not several: each ndarray argument costs about 11-27 us a launch, which is most of a
+# small batch's time (docs/physics.md).
 E_NLIN, E_NJAW, E_TABLE = P_SIZE, P_SIZE + 1, P_SIZE + 2
+N_POCKETS = 6
 # The kernel's input rows ``inp`` [N, I_SIZE]: ball centres (x0, y0, x1, ...), on-table flags
 # (1.0 / 0.0), the action (V0, phi, theta, a, b).
 I_XY, I_ON, I_ACT, I_SIZE = 0, 2 * NB, 3 * NB, 3 * NB + 5

@@ -120,25 +120,34 @@ def first_contact(A, B, C, D, T):
 
 @ti.func
 def first_quadratic(qa, qb, qc, T):
-    """Smallest t in (0, T] with qa t^2 + qb t + qc = 0 given qc > 0 (L.INF if none)."""
+    """Smallest t in (0, T] where qa t^2 + qb t + qc falls through 0 (L.INF if none).
+
+    From qc > 0 that is the first root. From qc <= 0 (a ball already within contact distance of
+    a nose line, or on it) only a concave path (qa < 0) rises and falls back: its larger root.
+    """
     res = L.INF
     if qa == 0.0:
-        if qb < 0.0:
+        if qb < 0.0 and qc > 0.0:
             t = -qc / qb
             if t <= T:
                 res = t
     else:
         disc = qb * qb - 4.0 * qa * qc
-        if disc >= 0.0:
+        if disc >= 0.0 and (qc > 0.0 or qa < 0.0):
             sq = ti.sqrt(disc)
             q = -0.5 * (qb + (sq if qb >= 0.0 else -sq))
             r1 = q / qa
             r2 = qc / q if q != 0.0 else L.INF
             best = L.INF
-            if r1 > 0.0:
-                best = r1
-            if r2 > 0.0 and r2 < best:
-                best = r2
+            if qc > 0.0:
+                if r1 > 0.0:
+                    best = r1
+                if r2 > 0.0 and r2 < best:
+                    best = r2
+            else:
+                hi = ti.max(r1, r2) if q != 0.0 else r1
+                if hi > 0.0:
+                    best = hi
             if best <= T:
                 res = best
     return res
