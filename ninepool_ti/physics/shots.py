@@ -33,7 +33,8 @@ class ShotResults:
     """
 
     final_xy: np.ndarray  # [N, 10, 2] f64 final centres (pocketed balls: where they dropped)
-    final_state: np.ndarray  # [N, 10] i8 final motion state (0 at rest or 4 pocketed)
+    final_state: np.ndarray  # [N, 10] i8 final motion state (0 at rest or 4 pocketed; 1-3 in a
+    #                          truncated shot: still moving when the event cap stopped it)
     on_table: np.ndarray  # [N, 10] bool still on the table at the end
     pocket: np.ndarray  # [N, 10] i8 pocket a ball dropped into during this shot, or -1
     pocket_time: np.ndarray  # [N, 10] f64 time it dropped (s), or -1
@@ -44,7 +45,8 @@ class ShotResults:
     n_events: np.ndarray  # [N] i32 events resolved (collisions, transitions, pockets)
     n_ball_ball: np.ndarray  # [N] i32 ball-ball collisions
     t_total: np.ndarray  # [N] f64 time of the last event (s)
-    truncated: np.ndarray  # [N] bool hit the max_events cap (should never happen)
+    truncated: np.ndarray  # [N] bool stopped at PhysicsParams.max_events with events to come:
+    #                        final_xy and final_state are where the balls were then
     actions: Optional[np.ndarray] = None  # [N, 5] the actions simulated (after any noise)
     trace: Optional["Trace"] = None
     table: Optional[Table] = field(default=None, repr=False)

@@ -315,3 +315,21 @@ def test_a_ball_curving_back_into_the_rail_it_left_hits_it_again():
     off = ~table.on_cloth(res.final_xy[:, 0], R, tol=1e-7) & keep[:, 0]
     assert not off.any(), f"{off.sum()} of {n} cue balls ended off the cloth"
     assert not res.truncated.any()  # and no Zeno chain of returns hits the event cap
+
+
+def test_a_shot_stopped_at_the_event_cap_says_so(breaks_batch):
+    # The cap (PhysicsParams.max_events) ends a shot early: ShotResults.truncated flags it and
+    # final_state shows the balls still moving where they were; uncapped, the same breaks
+    # finish at rest.
+    from ninepool_ti import simulate_shots
+
+    balls, on, act = (a[:16] for a in breaks_batch)
+    full = simulate_shots(balls, on, act)
+    assert not full.truncated.any()
+    assert np.isin(full.final_state, (L.STATIONARY, L.POCKETED)).all()
+    cap = 6
+    cut = simulate_shots(balls, on, act, params=DEFAULT.replace(max_events=cap))
+    assert cut.truncated.all() and (cut.n_events == cap).all()
+    moving = np.isin(cut.final_state, (L.SPINNING, L.SLIDING, L.ROLLING)).any(1)
+    assert moving.all()
+    assert (cut.t_total < full.t_total).all()
