@@ -1,3 +1,6 @@
+import json
+from pathlib import Path
+
 import numpy as np
 import pytest
 
@@ -7,6 +10,7 @@ from ninepool_ti.physics.params import DEFAULT
 from ninepool_ti.physics.table import PLACE_OK
 
 R = 0.028575
+REGRESSION_PLACEMENT = "regression_cue_placed_behind_pocket.json"
 
 
 def test_seven_foot_table_keeps_the_pocket_cuts():
@@ -168,3 +172,33 @@ def test_the_validator_accepts_a_ball_in_a_pocket_mouth_short_of_the_pocket(xy):
     balls[0, 0] = xy
     assert t.placement(np.array(xy), R) == PLACE_OK
     validate(balls, on, np.array([[2.0, 0.0, 0.0, 0.0, 0.0]]), t, DEFAULT)
+
+
+def test_the_ground_behind_a_pocket_is_not_cloth():
+    """Regression (tests/data/regression_cue_placed_behind_pocket.json): beyond the noses, the
+    ground behind a pocket (outside the table) is clear of every cushion and was taken for the
+    pocket's mouth, so ball in hand could put the cue ball there, off the table, and the next
+    shot sent it 50 m away. A ball reaches a mouth only from the table's side of the pocket."""
+    t = make_table("9ft")
+    c, r = t.pockets[:, :2], t.pockets[:, 2:]
+    inward = np.clip(c, 0.0, [t.w, t.l]) - c
+    inward /= np.linalg.norm(inward, axis=1, keepdims=True)
+    assert not t.on_cloth(c - (r + R) * inward, R).any()  # behind each pocket
+    assert not t.on_cloth(np.array([[0.01516083, -0.13930443]]), R)[0]  # the old placement
+    # In front of a pocket centre, beyond the nose line, between the jaws: still a mouth.
+    assert t.on_cloth(np.array([[-0.0685 + 0.0645 + R + 1e-3, 1.27]]), R)[0]  # side pocket lc
+
+
+def test_ball_in_hand_after_the_regression_break_stays_on_the_table():
+    from ninepool_ti.agents.base import Agent
+    from ninepool_ti.game import GameState
+    from ninepool_ti.physics.table import BALL_IDS
+
+    doc = json.loads((Path(__file__).parents[1] / "data" / REGRESSION_PLACEMENT).read_text())
+    t = make_table(doc["table"])
+    balls, on = np.zeros((10, 2)), np.zeros(10, bool)
+    for k, xy in doc["balls"].items():
+        balls[BALL_IDS.index(k)], on[BALL_IDS.index(k)] = xy, True
+    state = GameState(balls, on, is_break=False, ball_in_hand=True)
+    xy = Agent().place(state, t, None)
+    assert t.on_cloth(xy[None], R)[0] and 0 <= xy[0] <= t.w and 0 <= xy[1] <= t.l
