@@ -53,30 +53,42 @@ def wilson(k: int, n: int, z: float = 1.96):
     return [max(0.0, c - h), min(1.0, c + h)]
 
 
-def random_break(rng: np.random.Generator, table: Table, keep=False):
-    """Rack, place the cue ball at random behind the head string and break hard.
-
-    Returns (state for the agent, ShotRecord of the break)."""
+def break_setup(rng: np.random.Generator, table: Table):
+    """The break before it is played: rack, the cue ball at random behind the head string and
+    a hard stroke at the 1. Returns (state with the cue ball placed, action [5])."""
     R = DEFAULT.ball.R
     state = new_game(rng, table)
     xy = np.array([rng.uniform(2 * R, table.w - 2 * R), rng.uniform(2 * R, table.head_string)])
     state = place_cue_ball(state, xy, table)
     d = state.balls[1] - xy
     phi = np.degrees(np.arctan2(d[1], d[0])) + rng.normal(0.0, 0.5)
-    action = np.array([rng.uniform(6.5, 8.0), phi, 0.0, 0.0, 0.0])
-    after, rec = play_shot(state, action, table=table, trace=keep)
-    # The agent plays next whatever happened: re-apply the verdict with the turn kept.
-    v = rec.verdict
+    return state, np.array([rng.uniform(6.5, 8.0), phi, 0.0, 0.0, 0.0])
+
+
+def break_outcome(state, final_xy, on_table, verdict, table: Table):
+    """The state the agent plays from after a break from ``state`` that left the balls at
+    ``final_xy`` [10, 2] / ``on_table`` [10] with the referee's ``verdict``: whatever happened
+    the agent plays next (a 9 that dropped is spotted, a scratched or fouled cue ball is in
+    hand)."""
     keep_turn = rules.Verdict(
         legal=True,
         continues=True,
-        spot_nine=bool(9 in _dropped(rec)),
-        ball_in_hand=not after.on_table[0] or v.ball_in_hand,
+        spot_nine=bool(state.on_table[9] and not on_table[9]),
+        ball_in_hand=not on_table[0] or verdict.ball_in_hand,
     )
-    res = rec.results
-    nxt = apply_verdict(state, res.final_xy[0], res.on_table[0], keep_turn, table)
+    nxt = apply_verdict(state, final_xy, on_table, keep_turn, table)
     nxt.push_out_allowed = False
-    return nxt, rec
+    return nxt
+
+
+def random_break(rng: np.random.Generator, table: Table, keep=False):
+    """Rack, place the cue ball at random behind the head string and break hard.
+
+    Returns (state for the agent, ShotRecord of the break)."""
+    state, action = break_setup(rng, table)
+    _, rec = play_shot(state, action, table=table, trace=keep)
+    res = rec.results
+    return break_outcome(state, res.final_xy[0], res.on_table[0], rec.verdict, table), rec
 
 
 def _dropped(rec) -> list:
@@ -192,4 +204,12 @@ def evaluate(
     }
 
 
-__all__ = ["evaluate", "play_run", "random_break", "wilson", "GameResult"]
+__all__ = [
+    "evaluate",
+    "play_run",
+    "random_break",
+    "break_setup",
+    "break_outcome",
+    "wilson",
+    "GameResult",
+]
