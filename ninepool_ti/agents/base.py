@@ -7,10 +7,12 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from ninepool_ti.game.omega.geometry import Macro
-from ninepool_ti.game.rules import valid_placement
+from ninepool_ti.game.rules import TOL, ball_on, valid_placement
 from ninepool_ti.game.state import GameState, free_spot_for_cue
 from ninepool_ti.physics.params import DEFAULT
 from ninepool_ti.physics.table import Table
+
+STRAIGHT_IN_BACKS = (0.35, 0.5, 0.25)  # m behind the ghost ball, in the order tried
 
 
 @dataclass
@@ -44,7 +46,7 @@ class Agent:
             best, best_d = None, np.inf
             for p in table.pockets[:, :2]:
                 u = (p - o) / np.linalg.norm(p - o)
-                for back in (0.35, 0.5, 0.25):
+                for back in STRAIGHT_IN_BACKS:
                     xy = o - (2 * R + back) * u
                     ok, _ = valid_placement(xy, state.balls, state.on_table, table, R)
                     if ok and _clear(xy, o, state, on, R):
@@ -55,6 +57,43 @@ class Agent:
             if best is not None:
                 return best
         return free_spot_for_cue(state, table, rng, behind_head_string=behind)
+
+
+def place_many(balls, on_table, table: Table) -> tuple:
+    """``Agent.place`` for S states after the break at once (numpy): the same straight-in
+    rule, batched. balls [S, 10, 2], on_table [S, 10] (the cue ball's row is ignored).
+    Returns (xy [S, 2], found [S]); where ``found`` is False no straight-in spot is free and
+    xy is NaN (``Agent.place`` then falls back to ``free_spot_for_cue``).
+    tests/agents/test_placement.py checks that both choose the same spot."""
+    R = DEFAULT.ball.R
+    balls = np.asarray(balls, dtype=np.float64)
+    on = np.asarray(on_table, dtype=bool).copy()
+    on[:, 0] = False
+    s = np.arange(len(balls))
+    tgt = ball_on(on)
+    o = balls[s, np.maximum(tgt, 1)]  # [S, 2] the ball on
+    v = table.pockets[None, :, :2] - o[:, None]  # [S, 6, 2]
+    dist = np.sqrt((v * v).sum(-1))  # [S, 6]
+    u = v / dist[..., None]
+    back = 2 * R + np.array(STRAIGHT_IN_BACKS)
+    xy = o[:, None, None] - back[None, None, :, None] * u[:, :, None]  # [S, 6, 3, 2]
+    rel = balls[:, None, None] - xy[..., None, :]  # [S, 6, 3, 10, 2] balls seen from xy
+    overlap = (np.sqrt((rel * rel).sum(-1)) < 2 * R - TOL) & on[:, None, None]
+    # The cue ball's path xy -> o must pass every other object ball by 2R.
+    seg = (o[:, None, None] - xy)[..., None, :]  # [S, 6, 3, 1, 2]
+    t = np.clip((rel * seg).sum(-1) / (seg * seg).sum(-1), 0.0, 1.0)
+    gap = xy[..., None, :] + t[..., None] * seg - balls[:, None, None]
+    others = on & (np.arange(10) != tgt[:, None])
+    blocked = (np.sqrt((gap * gap).sum(-1)) < 2 * R) & others[:, None, None]
+    ok = table.on_cloth(xy, R) & ~overlap.any(-1) & ~blocked.any(-1)  # [S, 6, 3]
+    ok &= (tgt > 0)[:, None, None]
+    first = ok.argmax(-1)  # [S, 6] the first back that works, per pocket
+    has = ok.any(-1)
+    pocket = np.where(has, dist, np.inf).argmin(-1)  # the shortest object-ball path wins
+    found = has.any(-1)
+    out = xy[s, pocket, first[s, pocket]]
+    out[~found] = np.nan
+    return out, found
 
 
 def _clear(a, b, state, skip, R):

@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+from functools import lru_cache
+
 import numpy as np
 
 from ninepool_ti.physics.params import DEFAULT
@@ -40,30 +42,30 @@ def rack_nine(
     random (WPA rule 3.2). Neighbours are separated by ``gap`` metres (a frozen rack)."""
     table = table or make_table("9ft")
     R = R or DEFAULT.ball.R
-    d = 2 * R + gap
-    apex = table.foot_spot
-    # Rows of the diamond from the apex away from the breaker: 1, 2, 3, 2, 1 balls.
-    rows = [1, 2, 3, 2, 1]
-    spots = []
-    for r, cnt in enumerate(rows):
-        y = apex[1] + r * d * np.sqrt(3) / 2
-        for c in range(cnt):
-            x = apex[0] + (c - (cnt - 1) / 2) * d
-            spots.append((x, y))
-    spots = np.array(spots)
+    spots = _diamond(float(table.foot_spot[0]), float(table.foot_spot[1]), 2 * R + gap)
     # Spot 0 is the apex (the 1), spot 4 the centre (the 9).
     others = [2, 3, 4, 5, 6, 7, 8]
     if shuffle:
         rng = rng or np.random.default_rng()
         others = list(rng.permutation(others))
-    order = {0: 1, 4: 9}
-    rest = [k for k in range(9) if k not in order]
-    for k, b in zip(rest, others):
-        order[k] = int(b)
     out = np.zeros((10, 2))
     out[0] = table.head_spot
-    for k, b in order.items():
-        out[b] = spots[k]
+    out[[1, 9]] = spots[[0, 4]]
+    out[others] = spots[[1, 2, 3, 5, 6, 7, 8]]
+    return out
+
+
+@lru_cache(maxsize=16)
+def _diamond(x: float, y: float, d: float) -> np.ndarray:
+    """[9, 2] the diamond's spots, apex at (x, y), rows of 1, 2, 3, 2, 1 balls d apart,
+    going away from the breaker (read-only; cached, racks are drawn for every game)."""
+    spots = []
+    for r, cnt in enumerate([1, 2, 3, 2, 1]):
+        yr = y + r * d * np.sqrt(3) / 2
+        for c in range(cnt):
+            spots.append((x + (c - (cnt - 1) / 2) * d, yr))
+    out = np.array(spots)
+    out.flags.writeable = False
     return out
 
 

@@ -59,7 +59,9 @@ def break_setup(rng: np.random.Generator, table: Table):
     R = DEFAULT.ball.R
     state = new_game(rng, table)
     xy = np.array([rng.uniform(2 * R, table.w - 2 * R), rng.uniform(2 * R, table.head_string)])
-    state = place_cue_ball(state, xy, table)
+    # place_cue_ball without its check: 2R from the rails behind the head string, with the
+    # rack at the foot, is a valid spot by construction (and the check costs as much as a rack).
+    state.balls[0], state.on_table[0], state.ball_in_hand = xy, True, False
     d = state.balls[1] - xy
     phi = np.degrees(np.arctan2(d[1], d[0])) + rng.normal(0.0, 0.5)
     return state, np.array([rng.uniform(6.5, 8.0), phi, 0.0, 0.0, 0.0])
