@@ -12,7 +12,7 @@ venv: $(STAMP)
 $(STAMP): setup.cfg pyproject.toml constraints.txt
 	test -d $(VENV) || $(PY) -m venv $(VENV)
 	$(BIN)/pip install -q --upgrade pip
-	$(BIN)/pip install -q -e ".[dev,ray]" -c constraints.txt
+	$(BIN)/pip install -q -e ".[dev,ray,gym]" -c constraints.txt
 	touch $(STAMP)
 
 test: venv
@@ -38,6 +38,7 @@ bench: venv
 	$(BIN)/python benchmarks/bench_search.py --json benchmarks/results/search.json
 	$(BIN)/python benchmarks/bench_learn.py --json benchmarks/results/learn.json
 	$(BIN)/python benchmarks/bench_scale.py --json benchmarks/results/scale.json
+	$(BIN)/python benchmarks/bench_env.py --json benchmarks/results/env.json
 
 lint: venv
 	$(BIN)/ruff check .

@@ -1,8 +1,9 @@
 """The import rules of the design card, read from the source (AST), not from a running process.
 
 - ``ninepool_ti``: physics imports nothing of game, agents or io; game imports physics and
-  the search library; agents import game, physics and search; only the CLI imports io; nothing
-  imports ``learn`` (it adds its command and agent through entry points).
+  the search library; agents import game, physics and search; only the CLI and the Gymnasium
+  environments (``envs``, which nothing imports) import io; nothing imports ``learn`` (it adds
+  its command and agent through entry points).
 - ``learn`` uses the public names of ``ninepool_ti`` and ``search`` (nothing private, no kernels).
 - ``search`` imports numpy and the standard library only.
 - No import circles among the project's modules; imports sit at the top of the file, except an
@@ -15,13 +16,14 @@ from pathlib import Path
 
 ROOT = Path(__file__).resolve().parents[1]
 PACKAGES = ("ninepool_ti", "learn", "search")
-HEAVY = {"torch", "ray", "matplotlib", "PIL", "tqdm", "cv2", "filterpy", "av"}
+HEAVY = {"torch", "ray", "matplotlib", "PIL", "tqdm", "cv2", "filterpy", "av", "gymnasium"}
 # What each room of ninepool_ti may import from the project (besides itself and errors).
 ALLOWED = {
     "physics": {"physics"},
     "game": {"physics", "game", "search"},
     "agents": {"physics", "game", "agents", "search"},
     "io": {"physics", "game", "io"},
+    "envs": {"physics", "game", "agents", "io", "envs"},
     "cli": {"physics", "game", "agents", "io", "root"},
     "root": {"physics", "game", "agents", "root"},
 }

@@ -1,0 +1,95 @@
+"""Gymnasium throughput: env steps/s of ``ninepool/NineBallRunOut-v0``, the batched vector env
+(one ``simulate_shots`` launch per step) against ``SyncVectorEnv`` over the single env.
+
+A random agent (actions sampled from the space, seeded): most shots miss, so about every other
+step of a table is a reset step that plays a break (Gymnasium's next-step autoreset), and
+breaks (about 79 events) cost several random shots (about 17). Steps/s counts every table's
+step, reset steps included, the same way for both. The two are stepped in turns, so that on a
+shared machine they see the same load. Prints a table and writes JSON.
+
+    python benchmarks/bench_env.py [--sizes 1 64 1024] [--action shot|macro]
+        [--observation balls|planes] [--min-time 3] [--json out.json]
+"""
+
+from __future__ import annotations
+
+import argparse
+import time
+
+import gymnasium as gym
+import numpy as np
+from bench_common import write_json
+
+import ninepool_ti.envs  # noqa: F401  (registers the environment)
+
+ENV_ID = "ninepool/NineBallRunOut-v0"
+
+
+class Timer:
+    """A random agent on ``envs``, timed step by step (reset and one warm-up step untimed)."""
+
+    def __init__(self, envs, seed: int = 0):
+        self.envs = envs
+        envs.reset(seed=seed)
+        envs.action_space.seed(seed)
+        envs.step(envs.action_space.sample())  # warm-up: compiles, first breaks
+        self.steps, self.elapsed = 0, 0.0
+
+    def step(self):
+        a = self.envs.action_space.sample()
+        t = time.perf_counter()
+        self.envs.step(a)
+        self.elapsed += time.perf_counter() - t
+        self.steps += 1
+
+    @property
+    def rate(self) -> float:
+        """Table steps per second."""
+        return self.envs.num_envs * self.steps / self.elapsed
+
+
+def race(a: Timer, b: Timer, min_time: float):
+    """Step both in turns, each until it has run ``min_time`` s and 2 steps: on a shared
+    machine both then see the same load."""
+    while min(a.elapsed, b.elapsed) < min_time or min(a.steps, b.steps) < 2:
+        for t in (a, b):
+            if t.elapsed < min_time or t.steps < 2:
+                t.step()
+
+
+def main(argv=None):
+    p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    p.add_argument("--sizes", type=int, nargs="+", default=[1, 64, 1024])
+    p.add_argument("--action", choices=["shot", "macro"], default="shot")
+    p.add_argument("--observation", choices=["balls", "planes"], default="balls")
+    p.add_argument("--noise", default="fastfiz")
+    p.add_argument("--min-time", type=float, default=3.0, help="seconds timed per cell (3)")
+    p.add_argument("--json", help="write the results here")
+    args = p.parse_args(argv)
+    kw = dict(action=args.action, observation=args.observation, noise=args.noise)
+    rows = []
+    print(f"{'N':>6} {'vector steps/s':>15} {'sync steps/s':>13} {'ratio':>7}")
+    for n in args.sizes:
+        vec = gym.make_vec(ENV_ID, num_envs=n, vectorization_mode="vector_entry_point", **kw)
+        sync = gym.make_vec(ENV_ID, num_envs=n, vectorization_mode="sync", **kw)
+        v, s = Timer(vec), Timer(sync)
+        race(v, s, args.min_time)
+        rows.append(
+            dict(
+                n=n,
+                vector=v.rate,
+                sync=s.rate,
+                ratio=v.rate / s.rate,
+                vector_steps=v.steps,
+                sync_steps=s.steps,
+            )
+        )
+        print(f"{n:>6} {v.rate:>15,.0f} {s.rate:>13,.0f} {v.rate / s.rate:>6.1f}x", flush=True)
+        vec.close()
+        sync.close()
+    write_json(args.json, dict(options=kw, rows=rows, numpy=np.__version__))
+    return rows
+
+
+if __name__ == "__main__":
+    main()
