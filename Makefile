@@ -25,13 +25,15 @@ test-fast: venv
 # The main job, under fastfiz execution noise (the default): a short training run on
 # configs/cpu.yaml (about 3 minutes of self-play and updates) with its held-out evaluation
 # against mcts and its plots; then the learned player that ships with the package (the
-# reference run's weights) on 40 held-out games and in a replay GIF; shot pictures. In runs/demo/.
+# reference run's weights) on 40 held-out games and in a replay GIF; a replay page of the
+# pure-search player's game (game.html: open it in a browser); shot pictures. In runs/demo/.
 demo: venv
 	$(BIN)/ninepool train --config cpu --run-dir runs/demo --fresh
 	$(BIN)/ninepool eval --agent rl --games 40 --seed 11 --json runs/demo/eval_shipped_rl.json --quiet
 	$(BIN)/ninepool play --agent rl --seed 3 --output runs/demo/game.gif
+	$(BIN)/ninepool play --agent mcts --seed 3 --output runs/demo/game.html
 	$(BIN)/python -m ninepool_ti.io.demo --out runs/demo/shots
-	@echo "demo: see runs/demo/ (summary.json, losses.png, actions.png, eval_final.png, game.gif)"
+	@echo "demo: see runs/demo/ (summary.json, losses.png, actions.png, eval_final.png, game.gif, game.html)"
 
 bench: venv
 	$(BIN)/python benchmarks/bench_physics.py --json benchmarks/results/physics.json

@@ -20,6 +20,7 @@ from ninepool_ti.errors import InputError, NinepoolError, names
 from ninepool_ti.game import evaluate, macros, play_run
 from ninepool_ti.game.features import feature_sheet
 from ninepool_ti.io.animation import game_picture, render_game
+from ninepool_ti.io.html import HTML_SUFFIXES, write_replay, write_shot_page
 from ninepool_ti.io.outputs import (
     Outputs,
     check_output,
@@ -165,22 +166,29 @@ def cmd_eval(args) -> int:
 def cmd_play(args) -> int:
     if args.fps > FPS_MAX:
         raise InputError(f"must be at most {FPS_MAX}, not {args.fps}", field="--fps")
-    check_output(args.output, "--output", (".gif", ".mp4"))
+    check_output(args.output, "--output", (".gif", ".mp4") + HTML_SUFFIXES)
+    page = os.path.splitext(args.output)[1].lower() in HTML_SUFFIXES  # one file, no PNG
     png = os.path.splitext(args.output)[0] + ".png"
-    check_output(png, "--output", (".png",))
+    if not page:
+        check_output(png, "--output", (".png",))
     _noise(args.noise, "--noise")
     _set_arch(args)
     table = make_table(args.table)
     agent = _make_agent(args)
     r = play_run(agent, 0, args.seed, args.noise, table, keep=True)
     names = (args.agent,)  # the run-out protocol has one player
-    with Outputs() as out:
-        render_game(
-            r.records, table, out.path(args.output), mode=args.mode, fps=args.fps, names=names
-        )
-        game_picture(r.records, table, out.path(png), names=names)
     what = "ran out" if r.run_out else f"pocketed {r.pocketed} then missed"
-    print(f"{args.agent}: {what} in {r.shots} shot(s); wrote {args.output} and {png}")
+    with Outputs() as out:
+        if page:
+            title = f"{args.agent}, seed {args.seed}, noise {args.noise}: {what}"
+            write_replay(r.records, out.path(args.output), table, names=names, title=title)
+        else:
+            render_game(
+                r.records, table, out.path(args.output), mode=args.mode, fps=args.fps, names=names
+            )
+            game_picture(r.records, table, out.path(png), names=names)
+    wrote = args.output if page else f"{args.output} and {png}"
+    print(f"{args.agent}: {what} in {r.shots} shot(s); wrote {wrote}")
     return 0
 
 
@@ -212,7 +220,7 @@ def cmd_features(args) -> int:
 
 
 def cmd_render(args) -> int:
-    check_output(args.output, "--output", (".png",))
+    check_output(args.output, "--output", (".png",) + HTML_SUFFIXES)
     batch = load_shots(args.input, args.table)
     if args.shot not in batch.ids:
         raise InputError(f"no shot with id {args.shot!r} in {args.input}", field="--shot")
@@ -225,11 +233,16 @@ def cmd_render(args) -> int:
     res = run_shots(batch, table, [k], trace=True)  # the file's noise: the path simulate gives
     a = res.actions[0]  # as played
     title = f"{args.shot}: V0={a[0]:.2f} phi={a[1]:.1f} theta={a[2]:.0f} a={a[3]:.2f} b={a[4]:.2f}"
-    pic = shot_picture(one.balls, one.on_table, res, 0, title, args.scale)
-    if is_noisy(batch.noise):
-        pic.text(f"as played under {batch.noise} noise, seed {batch.seed}", row=1)
+    played = f"as played under {batch.noise} noise, seed {batch.seed}"
     with Outputs() as out:
-        pic.save(out.path(args.output))
+        if os.path.splitext(args.output)[1].lower() in HTML_SUFFIXES:
+            title += f" ({played})" if is_noisy(batch.noise) else ""
+            write_shot_page(one.balls, one.on_table, res, out.path(args.output), args.shot, title)
+        else:
+            pic = shot_picture(one.balls, one.on_table, res, 0, title, args.scale)
+            if is_noisy(batch.noise):
+                pic.text(played, row=1)
+            pic.save(out.path(args.output))
     print(f"wrote {args.output}")
     return 0
 
@@ -295,12 +308,16 @@ def add_render(sub) -> None:
     r = command(
         sub,
         "render",
-        "draw one shot of a JSON file: table, balls and traced paths (PNG)",
+        "draw one shot of a JSON file: table, balls and traced paths (PNG, or an HTML replay)",
         cmd_render,
     )
     r.add_argument("--input", required=True, help="shots JSON")
     r.add_argument("--shot", required=True, help="id of the shot to draw")
-    r.add_argument("--output", required=True, help="PNG to write (.png; folders are made)")
+    r.add_argument(
+        "--output",
+        required=True,
+        help="PNG to write (.png), or a replay page (.html); folders are made",
+    )
     r.add_argument("--table", choices=["9ft", "7ft"], help="override the file's table")
     r.add_argument("--arch", choices=["cpu", "cuda"], help="Taichi backend")
     r.add_argument(
@@ -355,7 +372,8 @@ def add_play(sub) -> None:
     pl = command(
         sub,
         "play",
-        "play one run-out game and render it (GIF or MP4, plus a PNG summary)",
+        "play one run-out game and render it (GIF or MP4, plus a PNG summary; or one HTML "
+        "replay page)",
         cmd_play,
     )
     pl.add_argument("--agent", default="greedy", help="as for eval: a name, options after ':'")
@@ -363,7 +381,7 @@ def add_play(sub) -> None:
     pl.add_argument(
         "--noise", default="fastfiz", help="execution noise: fastfiz (default), none, fastfiz*0.5"
     )
-    pl.add_argument("--output", required=True, help="game.gif or game.mp4")
+    pl.add_argument("--output", required=True, help="game.gif, game.mp4 or game.html")
     pl.add_argument(
         "--mode", choices=["fps", "event"], default="fps", help="a frame per time step or per event"
     )
