@@ -200,3 +200,6 @@ def test_the_browser_draws_every_ball_where_the_simulator_has_it(game, chromium,
             assert n > 0.15 * np.pi * r_px**2, f"shot {shot}, ball {b}: {n} pixels"
             assert np.linalg.norm(got - want) < 1.5, f"shot {shot}, ball {b}: {got} vs {want}"
         assert (~vis).any()  # a ball has dropped (in the break) or was off the table
+    # Without a moment in the address the page plays from the start.
+    st = _status(_run(chromium, path.resolve().as_uri(), "--dump-dom"))
+    assert st["state"] == "ready" and int(st["shot"]) == 0 and float(st["t"]) > 0
