@@ -10,7 +10,11 @@ from ninepool_ti.physics.params import DEFAULT
 from ninepool_ti.physics.table import PLACE_OK
 
 R = 0.028575
-REGRESSION_PLACEMENT = "regression_cue_placed_behind_pocket.json"
+DATA = Path(__file__).parents[1] / "data"
+REGRESSIONS = (
+    "regression_cue_placed_behind_pocket.json",
+    "regression_cue_placed_behind_throat.json",
+)
 
 
 def test_seven_foot_table_keeps_the_pocket_cuts():
@@ -174,31 +178,70 @@ def test_the_validator_accepts_a_ball_in_a_pocket_mouth_short_of_the_pocket(xy):
     validate(balls, on, np.array([[2.0, 0.0, 0.0, 0.0, 0.0]]), t, DEFAULT)
 
 
-def test_the_ground_behind_a_pocket_is_not_cloth():
-    """Regression (tests/data/regression_cue_placed_behind_pocket.json): beyond the noses, the
-    ground behind a pocket (outside the table) is clear of every cushion and was taken for the
-    pocket's mouth, so ball in hand could put the cue ball there, off the table, and the next
-    shot sent it 50 m away. A ball reaches a mouth only from the table's side of the pocket."""
+def test_the_ground_behind_a_pocket_or_a_throat_is_not_cloth():
+    """Regressions (tests/data/regression_cue_placed_behind_*.json): beyond the noses, the
+    ground behind a pocket, or behind the wall of a pocket's throat, is outside the table but
+    clear of every cushion, and was taken for a pocket's mouth; ball in hand put the cue ball
+    there, and the next shot sent it 50 m away. A mouth lies on the table's side of its pocket
+    and in sight of its opening."""
     t = make_table("9ft")
     c, r = t.pockets[:, :2], t.pockets[:, 2:]
     inward = np.clip(c, 0.0, [t.w, t.l]) - c
     inward /= np.linalg.norm(inward, axis=1, keepdims=True)
     assert not t.on_cloth(c - (r + R) * inward, R).any()  # behind each pocket
-    assert not t.on_cloth(np.array([[0.01516083, -0.13930443]]), R)[0]  # the old placement
-    # In front of a pocket centre, beyond the nose line, between the jaws: still a mouth.
-    assert t.on_cloth(np.array([[-0.0685 + 0.0645 + R + 1e-3, 1.27]]), R)[0]  # side pocket lc
+    for name in REGRESSIONS:
+        doc = json.loads((DATA / name).read_text())
+        assert not t.on_cloth(np.array([doc["old_placement"]]), R)[0], name
+    # In a side pocket's throat, beyond the nose line: a mouth.
+    assert t.on_cloth(np.array([[-0.002, 1.27]]), R)[0]
 
 
-def test_ball_in_hand_after_the_regression_break_stays_on_the_table():
+def _mouth_points(t, step=0.004):
+    """Points beyond the nose lines that on_cloth accepts (a grid)."""
+    xs, ys = np.arange(-0.1, t.w + 0.1, step), np.arange(-0.1, t.l + 0.1, step)
+    p = np.stack(np.meshgrid(xs, ys), -1).reshape(-1, 2)
+    out = (p[:, 0] < 0) | (p[:, 0] > t.w) | (p[:, 1] < 0) | (p[:, 1] > t.l)
+    p = p[out]
+    return p[t.on_cloth(p, R)]
+
+
+@pytest.mark.parametrize("name", ["9ft", "7ft"])
+def test_a_ball_in_a_mouth_is_still_on_the_table(name):
+    """Every point beyond the noses that on_cloth accepts is reached from the table: a ball
+    there, rolled gently towards the middle of the table, drops or comes back onto the cloth
+    (behind a wall or a pocket it would leave the table)."""
+    from ninepool_ti import simulate_shots
+
+    t = make_table(name)
+    p = _mouth_points(t)
+    assert len(p) > 50  # each pocket has a mouth
+    mid = np.array([t.w / 2, t.l / 2])
+    n = len(p)
+    balls = np.zeros((n, 10, 2))
+    balls[:, 0] = p
+    on = np.zeros((n, 10), bool)
+    on[:, 0] = True
+    d = mid - p
+    act = np.zeros((n, 5))
+    act[:, 0] = 1.0
+    act[:, 1] = np.degrees(np.arctan2(d[:, 1], d[:, 0]))
+    res = simulate_shots(balls, on, act, table=t)
+    up = res.on_table[:, 0]
+    inside = t.on_cloth(res.final_xy[up, 0], R, tol=1e-7)
+    assert inside.all(), p[up][~inside]
+
+
+def test_ball_in_hand_after_the_regression_breaks_stays_on_the_table():
     from ninepool_ti.agents.base import Agent
     from ninepool_ti.game import GameState
     from ninepool_ti.physics.table import BALL_IDS
 
-    doc = json.loads((Path(__file__).parents[1] / "data" / REGRESSION_PLACEMENT).read_text())
-    t = make_table(doc["table"])
-    balls, on = np.zeros((10, 2)), np.zeros(10, bool)
-    for k, xy in doc["balls"].items():
-        balls[BALL_IDS.index(k)], on[BALL_IDS.index(k)] = xy, True
-    state = GameState(balls, on, is_break=False, ball_in_hand=True)
-    xy = Agent().place(state, t, None)
-    assert t.on_cloth(xy[None], R)[0] and 0 <= xy[0] <= t.w and 0 <= xy[1] <= t.l
+    for name in REGRESSIONS:
+        doc = json.loads((DATA / name).read_text())
+        t = make_table(doc["table"])
+        balls, on = np.zeros((10, 2)), np.zeros(10, bool)
+        for k, xy in doc["balls"].items():
+            balls[BALL_IDS.index(k)], on[BALL_IDS.index(k)] = xy, True
+        state = GameState(balls, on, is_break=False, ball_in_hand=True)
+        xy = Agent().place(state, t, None)
+        assert t.on_cloth(xy[None], R)[0] and 0 <= xy[0] <= t.w and 0 <= xy[1] <= t.l, name
