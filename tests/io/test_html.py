@@ -200,6 +200,9 @@ def test_the_browser_draws_every_ball_where_the_simulator_has_it(game, chromium,
             assert n > 0.15 * np.pi * r_px**2, f"shot {shot}, ball {b}: {n} pixels"
             assert np.linalg.norm(got - want) < 1.5, f"shot {shot}, ball {b}: {got} vs {want}"
         assert (~vis).any()  # a ball has dropped (in the break) or was off the table
-    # Without a moment in the address the page plays from the start.
-    st = _status(_run(chromium, path.resolve().as_uri(), "--dump-dom"))
-    assert st["state"] == "ready" and int(st["shot"]) == 0 and float(st["t"]) > 0
+    # Without a moment in the address the page plays from the start (how far it got depends
+    # on how many frames headless Chromium drew).
+    dom = _run(chromium, path.resolve().as_uri(), "--dump-dom")
+    st = _status(dom)
+    assert st["state"] == "ready" and int(st["shot"]) == 0 and float(st["t"]) < 1.0
+    assert re.search(r'<button id="play"[^>]*>pause</button>', dom)
