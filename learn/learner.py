@@ -78,14 +78,15 @@ class LearnerConfig:
 
 
 class _Planes:
-    """A growable float32 [rows, 10, H, W] buffer for ``features(out=...)``."""
+    """A growable float32 [rows, H, W, 10] buffer for ``features(out=..., channels_last=True)``
+    (the layout the net's convolutions take without a copy)."""
 
     def __init__(self):
-        self.buf = np.empty((0, N_PLANES, H, W), np.float32)
+        self.buf = np.empty((0, H, W, N_PLANES), np.float32)
 
     def get(self, rows: int) -> np.ndarray:
         if len(self.buf) < rows:
-            self.buf = np.empty((max(rows, 2 * len(self.buf)), N_PLANES, H, W), np.float32)
+            self.buf = np.empty((max(rows, 2 * len(self.buf)), H, W, N_PLANES), np.float32)
         return self.buf
 
 
@@ -124,7 +125,8 @@ class Learner:
     def planes(self, batch: Batch) -> torch.Tensor:
         """x [B, 10, H, W] of the pairs (s_t, A_t), one ``features`` call."""
         ms = [[m] for m in batch.macros()]
-        x, _ = features(batch.balls, batch.on_table, ms, self.table, out=self._cur.get(len(ms)))
+        out = self._cur.get(len(ms))
+        x, _ = features(batch.balls, batch.on_table, ms, self.table, out=out, channels_last=True)
         return torch.from_numpy(x).to(self.device)
 
     # ----- targets -----------------------------------------------------------------------------
@@ -154,7 +156,12 @@ class Learner:
         if counts.sum() > 0:
             out = self._next.get(int(counts.sum()))
             x, si = features(
-                batch.next_balls[live], batch.next_on_table[live], omega, self.table, out=out
+                batch.next_balls[live],
+                batch.next_on_table[live],
+                omega,
+                self.table,
+                out=out,
+                channels_last=True,
             )
             prior = None
             if self.net.cfg.q_residual:

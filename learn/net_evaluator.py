@@ -11,7 +11,7 @@ import numpy as np
 import torch
 
 from learn.nets import QPiNet, default_micros, prior_q
-from ninepool_ti.game.features import features
+from ninepool_ti.game.features import P_PATH, pair_planes
 from ninepool_ti.physics import Table, make_table
 
 
@@ -22,26 +22,33 @@ class NetEvaluator:
         self.device = torch.device(device)
         self.max_batch = max_batch
         self.images = 0  # (state, macro) images evaluated, for throughput figures
+        # The search asks q([s], [macros]) and then policy(s, macros) of the root: the one
+        # forward pass gives both (used once, then dropped).
+        self._root = None
 
     @torch.no_grad()
     def forward(self, balls, on_table, macros_per_state):
         """(q [M], pi [M, 5], state_index [M]) for every pair of the given states."""
-        x, idx = features(np.asarray(balls), np.asarray(on_table), macros_per_state, self.table)
+        # Each state's planes once, each pair's path plane once (QPiNet.trunk_pairs).
+        planes, paths, rows, idx = pair_planes(
+            np.asarray(balls), np.asarray(on_table), macros_per_state, self.table
+        )
         flat = [m for ms in macros_per_state for m in ms]
-        dm = default_micros(flat)
-        qp = prior_q(flat, self.net.cfg.q_prior_sigma_deg)
+        if not flat:
+            return np.zeros(0), np.zeros((0, 5)), idx
+        dm = torch.from_numpy(default_micros(flat)).to(self.device)
+        qp = torch.from_numpy(prior_q(flat, self.net.cfg.q_prior_sigma_deg)).to(self.device)
+        sp = torch.from_numpy(planes).to(self.device)
+        pp = torch.from_numpy(paths).to(self.device)
+        rows = torch.from_numpy(rows).to(self.device)
         self.net.eval()
         qs, pis = [], []
-        for a in range(0, len(x), self.max_batch):
-            xb = torch.from_numpy(x[a : a + self.max_batch]).to(self.device)
-            db = torch.from_numpy(dm[a : a + self.max_batch]).to(self.device)
-            qb = torch.from_numpy(qp[a : a + self.max_batch]).to(self.device)
-            q, pi = self.net(xb, db, qb)
-            qs.append(q.float().cpu().numpy())
-            pis.append(pi.float().cpu().numpy())
-        self.images += len(x)
-        if not qs:
-            return np.zeros(0), np.zeros((0, 5)), idx
+        for a in range(0, len(flat), self.max_batch):
+            chunk = slice(a, a + self.max_batch)
+            h = self.net.trunk_pairs(sp, pp[chunk], rows[chunk], P_PATH)
+            qs.append(self.net.q_from(h, qp[chunk]).float().cpu().numpy())
+            pis.append(self.net.pi_from(h, dm[chunk]).float().cpu().numpy())
+        self.images += len(flat)
         return np.concatenate(qs).astype(np.float64), np.concatenate(pis).astype(np.float64), idx
 
     def q(self, states, macros_per_state):
@@ -51,11 +58,15 @@ class NetEvaluator:
             return out
         balls = np.stack([states[i].balls for i in live])
         on = np.stack([states[i].on_table for i in live])
-        q, _, idx = self.forward(balls, on, [macros_per_state[i] for i in live])
+        q, pi, idx = self.forward(balls, on, [macros_per_state[i] for i in live])
         for j, i in enumerate(live):
             out[i] = q[idx == j]
+        self._root = (states[live[0]], macros_per_state[live[0]], pi) if len(live) == 1 else None
         return out
 
     def policy(self, state, macros):
+        root, self._root = self._root, None
+        if root is not None and root[0] is state and root[1] is macros:
+            return root[2]
         _, pi, _ = self.forward(state.balls[None], state.on_table[None], [list(macros)])
         return pi

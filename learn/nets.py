@@ -32,6 +32,7 @@ from typing import Mapping, Optional, Sequence, Tuple, Union
 import numpy as np
 import torch
 from torch import nn
+from torch.nn import functional as F
 
 from ninepool_ti.game import MICRO_HIGH, MICRO_LOW, heuristic_q
 from ninepool_ti.game import default_micros as _default_micros
@@ -137,7 +138,10 @@ class QPiNet(nn.Module):
         for c, k, s in zip(cfg.channels, cfg.kernels, cfg.strides):
             layers += [nn.Conv2d(c_in, c, k, stride=s, padding=k // 2), nn.ReLU(inplace=True)]
             c_in = c
-        self.convs = nn.Sequential(*layers)
+        # Channels-last convolutions: on the CPU the first one (10 planes, 7x7, stride 3) runs
+        # about 4x faster than in the default layout, the whole net 2.4x (benchmarks/
+        # bench_learn.py); load_state_dict copies into these tensors and keeps their layout.
+        self.convs = nn.Sequential(*layers).to(memory_format=torch.channels_last)
         self.dense = nn.Linear(cfg.flat_size, cfg.dense)
         self.q_head = nn.Linear(cfg.dense, 1)
         self.pi_head = nn.Linear(cfg.dense, N_MICRO)
@@ -167,7 +171,39 @@ class QPiNet(nn.Module):
     def trunk(self, x: torch.Tensor) -> torch.Tensor:
         """[B, dense] shared features of planes x [B, in_planes, height, width]."""
         self._check(x)
-        h = self.convs(x)
+        h = self.convs(x.contiguous(memory_format=torch.channels_last))
+        return torch.relu(self.dense(h.flatten(1)))
+
+    def trunk_pairs(
+        self,
+        state_x: torch.Tensor,
+        path: torch.Tensor,
+        state_index: torch.Tensor,
+        path_plane: int,
+    ) -> torch.Tensor:
+        """[M, dense] ``trunk`` features of M (state, macro) pairs, from S states' planes
+        state_x [S, in_planes, H, W] (plane ``path_plane`` empty), the M pairs' path planes
+        path [M, H, W] and each pair's state row state_index [M].
+
+        The first convolution is linear, so it is split: the state's planes are convolved once
+        per state and only the path plane once per pair; the sum (then ReLU and the rest) is
+        ``trunk`` of the stacked pairs up to float rounding, at a fraction of the first
+        layer's work and without copying every state's planes once per macro."""
+        cfg = self.cfg
+        if state_x.dim() != 4 or tuple(state_x.shape[1:]) != (cfg.in_planes, cfg.height, cfg.width):
+            raise ValueError(
+                f"QPiNet expects state_x [S, {cfg.in_planes}, {cfg.height}, {cfg.width}], "
+                f"got {tuple(state_x.shape)}"
+            )
+        if path.dim() != 3 or tuple(path.shape[1:]) != (cfg.height, cfg.width):
+            raise ValueError(
+                f"QPiNet expects path [M, {cfg.height}, {cfg.width}], got {path.shape}"
+            )
+        first = self.convs[0]
+        per_state = first(state_x.contiguous(memory_format=torch.channels_last))
+        w = first.weight[:, path_plane : path_plane + 1]
+        per_pair = F.conv2d(path[:, None], w, None, first.stride, first.padding)
+        h = self.convs[1:](per_state[state_index] + per_pair)
         return torch.relu(self.dense(h.flatten(1)))
 
     def q_from(self, h: torch.Tensor, q_prior: Optional[torch.Tensor] = None) -> torch.Tensor:

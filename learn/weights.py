@@ -46,7 +46,9 @@ def export(checkpoint: str, out: str, provenance: dict) -> dict:
     """Write the weights file ``out`` from a training checkpoint; returns its provenance
     (``provenance`` plus the run's counters and the parameters' SHA-256)."""
     ck = read_checkpoint(checkpoint)
-    state = {k: v.float() for k, v in ck["learner"]["net"].items()}
+    # Contiguous copies: the file does not depend on the layout the net computes in (its
+    # convolutions are channels-last).
+    state = {k: v.float().contiguous() for k, v in ck["learner"]["net"].items()}
     counters = dict(ck["extra"].get("counters", {}))
     replay = ck["extra"].get("replay") or {}
     if "total_added" in replay:

@@ -294,14 +294,14 @@ def macro_planes(paths, table: Table | None = None) -> np.ndarray:
     return u8 * np.float32(1 / 255)
 
 
-def features(balls, on_table, macros_per_state, table: Table | None = None, out=None):
-    """Inputs for every (state, macro) pair of S states.
+def pair_planes(balls, on_table, macros_per_state, table: Table | None = None):
+    """The inputs of every (state, macro) pair of S states, each state drawn once.
 
     balls [S, 10, 2], on_table [S, 10], macros_per_state: S lists of Macro (or [K, 2] paths).
-    Returns (x float32 [M_total, 10, H, W], state_index int64 [M_total]): the pairs in order,
-    state by state; row m is state ``state_index[m]``'s planes with macro m's path in plane 6.
-    A state with no macros contributes no rows. ``out``: an optional float32 array of at least
-    M_total rows to write into (a learner can reuse one buffer); x is then a view of it."""
+    Returns (planes float32 [S', 10, H, W] of the S' states with macros, plane 6 empty;
+    paths float32 [M_total, H, W], each pair's plane 6; rows int64 [M_total], each pair's row
+    of ``planes``; state_index int64 [M_total], each pair's state): pair m's input is
+    ``planes[rows[m]]`` with ``paths[m]`` as plane 6 (``features`` stacks them)."""
     balls, on_table = _check_states(balls, on_table)
     S = balls.shape[0]
     if len(macros_per_state) != S:
@@ -312,26 +312,51 @@ def features(balls, on_table, macros_per_state, table: Table | None = None, out=
     counts = np.array([len(ms) for ms in macros_per_state], dtype=np.int64)
     state_index = np.repeat(np.arange(S, dtype=np.int64), counts)
     used = counts > 0
-    sp = state_planes(balls[used], on_table[used], table)
+    planes = state_planes(balls[used], on_table[used], table)
+    rows = np.repeat(np.arange(len(planes), dtype=np.int64), counts[used])
+    paths = macro_planes([m for ms in macros_per_state for m in ms], table)
+    return planes, paths, rows, state_index
+
+
+def features(
+    balls, on_table, macros_per_state, table: Table | None = None, out=None, channels_last=False
+):
+    """Inputs for every (state, macro) pair of S states.
+
+    balls [S, 10, 2], on_table [S, 10], macros_per_state: S lists of Macro (or [K, 2] paths).
+    Returns (x float32 [M_total, 10, H, W], state_index int64 [M_total]): the pairs in order,
+    state by state; row m is state ``state_index[m]``'s planes with macro m's path in plane 6.
+    A state with no macros contributes no rows. ``out``: an optional float32 array of at least
+    M_total rows to write into (a learner can reuse one buffer); x is then a view of it.
+    ``channels_last``: x is the same [M_total, 10, H, W] array seen through a [M_total, H, W,
+    10] one (``out`` then has that shape), the layout CPU convolutions run fastest on: torch
+    takes it as a channels-last tensor without a copy. (A net whose first layer is linear can
+    take ``pair_planes`` instead and skip the copies.)"""
+    planes, paths, rows, state_index = pair_planes(balls, on_table, macros_per_state, table)
     M = len(state_index)
+    row = (H, W, N_PLANES) if channels_last else (N_PLANES, H, W)
     if out is None:
-        x = np.empty((M, N_PLANES, H, W), np.float32)
+        x = np.empty((M, *row), np.float32)
     else:
         if (
             not isinstance(out, np.ndarray)
             or out.dtype != np.float32
-            or out.shape[1:] != (N_PLANES, H, W)
+            or out.shape[1:] != row
             or out.shape[0] < M
             or not out.flags.c_contiguous
         ):
-            raise InputError(f"out must be a C-contiguous float32 [>= {M}, 10, {H}, {W}] array")
+            shape = ", ".join(map(str, row))
+            raise InputError(f"out must be a C-contiguous float32 [>= {M}, {shape}] array")
         x = out[:M]
-    # Pairs come state by state: copy each state's planes (row r of sp, which holds the
-    # states with macros only) into its block of rows.
-    ends = np.cumsum(counts)
-    for r, s in enumerate(np.nonzero(used)[0]):
-        x[ends[s] - counts[s] : ends[s]] = sp[r]
-    x[:, P_PATH] = macro_planes([m for ms in macros_per_state for m in ms], table)
+    if channels_last:  # each state's planes are turned once, then copied whole
+        planes = np.ascontiguousarray(planes.transpose(0, 2, 3, 1))
+    # Pairs come state by state: copy each state's planes into its block of rows.
+    ends = np.cumsum(np.bincount(rows, minlength=len(planes)))
+    for r in range(len(planes)):
+        x[(ends[r - 1] if r else 0) : ends[r]] = planes[r]
+    if channels_last:
+        x = x.transpose(0, 3, 1, 2)
+    x[:, P_PATH] = paths
     return x, state_index
 
 

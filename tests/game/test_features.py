@@ -246,6 +246,42 @@ def test_batched_features_equal_per_pair_planes():
     assert np.shares_memory(x2, buf)
 
 
+def test_channels_last_features_and_pair_planes_hold_the_same_inputs():
+    rng = np.random.default_rng(7)
+    balls = np.stack([spread_layout(rng) for _ in range(3)])
+    on = np.ones((3, 10), bool)
+    on[2, 1:6] = False
+    ms = macros_batch(balls, on, TABLE)
+    ms[1] = []
+    x, si = F.features(balls, on, ms, TABLE)
+    # The channels-last layout: the same values, seen through a [M, H, W, 10] array.
+    xc, sic = F.features(balls, on, ms, TABLE, channels_last=True)
+    np.testing.assert_array_equal(xc, x)
+    np.testing.assert_array_equal(sic, si)
+    assert xc.base is not None and xc.transpose(0, 2, 3, 1).flags.c_contiguous
+    buf = np.zeros((len(si) + 2, F.H, F.W, 10), np.float32)
+    xb, _ = F.features(balls, on, ms, TABLE, out=buf, channels_last=True)
+    np.testing.assert_array_equal(xb, x)
+    assert np.shares_memory(xb, buf)
+    with pytest.raises(InputError, match="C-contiguous float32"):
+        F.features(
+            balls,
+            on,
+            ms,
+            TABLE,
+            out=np.zeros((len(si), 10, F.H, F.W), np.float32),
+            channels_last=True,
+        )
+    # pair_planes: each state once (the two with macros), each pair's path plane.
+    planes, paths, rows, si2 = F.pair_planes(balls, on, ms, TABLE)
+    assert planes.shape == (2, 10, F.H, F.W) and paths.shape == (len(si), F.H, F.W)
+    np.testing.assert_array_equal(si2, si)
+    assert not planes[:, F.P_PATH].any()
+    rebuilt = planes[rows].copy()
+    rebuilt[:, F.P_PATH] = paths
+    np.testing.assert_array_equal(rebuilt, x)
+
+
 def test_bad_inputs_raise_input_error():
     with pytest.raises(InputError):
         F.state_planes(np.zeros((10, 2)), np.ones(10, bool), TABLE)

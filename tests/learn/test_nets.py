@@ -179,3 +179,28 @@ def test_kalman_trend_follows_a_noisy_decay_and_finds_convergence():
     # 90% of the decrease is done at t = 40 ln 10 = 92.
     assert conv is not None and 60 < conv < 200
     assert abs(slope[-50:]).mean() < 1e-3
+
+
+def test_trunk_pairs_equals_the_trunk_of_the_stacked_pairs():
+    # The first convolution split into a per-state and a per-pair part gives the trunk of
+    # the stacked (state, macro) inputs, up to float rounding, in either memory layout.
+    torch.manual_seed(3)
+    net = build_net(SMALL).eval()
+    g = torch.Generator().manual_seed(4)
+    states = torch.rand(3, N_PLANES, H, W, generator=g)
+    states[:, 6] = 0.0
+    paths = (torch.rand(5, H, W, generator=g) > 0.97).float()
+    rows = torch.tensor([0, 0, 2, 1, 2])
+    x = states[rows].clone()
+    x[:, 6] = paths
+    with torch.no_grad():
+        want = net.trunk(x)
+        got = net.trunk_pairs(states, paths, rows, 6)
+        assert got.shape == want.shape
+        torch.testing.assert_close(got, want, rtol=1e-4, atol=1e-5)
+        # A wrong path plane index gives other features (the split is not a no-op).
+        assert not torch.allclose(net.trunk_pairs(states, paths, rows, 5), want, atol=1e-4)
+        # Channels-last weights and NCHW input (or the reverse) give the same trunk.
+        torch.testing.assert_close(net.trunk(x.contiguous()), want)
+    with pytest.raises(ValueError, match="path"):
+        net.trunk_pairs(states, paths[:, :10], rows, 6)

@@ -1,0 +1,67 @@
+"""NetEvaluator: the net's Q and pi for every (state, macro) pair, as the search asks them."""
+
+import numpy as np
+import torch
+
+from learn.net_evaluator import NetEvaluator
+from learn.nets import SMALL, build_net, default_micros, prior_q
+from ninepool_ti.game.features import features
+from ninepool_ti.game.omega.geometry import macros_batch
+from ninepool_ti.game.state import GameState
+from ninepool_ti.physics.table import make_table
+
+TABLE = make_table("9ft")
+
+
+def states_and_macros(n=3, seed=0):
+    rng = np.random.default_rng(seed)
+    out = []
+    while len(out) < n:
+        balls = np.stack([rng.uniform(0.1, 1.17, 10), rng.uniform(0.1, 2.44, 10)], 1)
+        if min(np.hypot(*(balls[i] - balls[j])) for i in range(10) for j in range(i)) > 0.07:
+            out.append(balls)
+    balls = np.stack(out)
+    on = np.ones((n, 10), bool)
+    on[n - 1, 1:4] = False
+    return balls, on, macros_batch(balls, on, TABLE, max_per_state=6)
+
+
+def test_q_and_policy_are_the_nets_outputs_on_the_stacked_planes():
+    torch.manual_seed(1)
+    net = build_net(SMALL, q_residual=True, policy_residual=True, head_init_scale=1.0)
+    ev = NetEvaluator(net, TABLE, max_batch=4)  # chunks smaller than one state's pairs
+    balls, on, ms = states_and_macros()
+    ms[2] = []
+    states = [GameState(balls[i], on[i]) for i in range(3)]
+    q = ev.q(states, ms)
+    x, si = features(balls, on, ms, TABLE)
+    flat = [m for o in ms for m in o]
+    with torch.no_grad():
+        want_q, want_pi = net.eval()(
+            torch.from_numpy(x),
+            torch.from_numpy(default_micros(flat)),
+            torch.from_numpy(prior_q(flat, net.cfg.q_prior_sigma_deg)),
+        )
+    assert [len(v) for v in q] == [len(o) for o in ms] and len(q[2]) == 0
+    np.testing.assert_allclose(np.concatenate(q), want_q.numpy(), atol=2e-5)
+    assert np.abs(np.concatenate(q)).max() > 1e-3  # not a net that says 0 everywhere
+    pi = ev.policy(states[0], ms[0])
+    np.testing.assert_allclose(pi, want_pi.numpy()[si == 0], atol=2e-5)
+    assert ev.images == len(flat) + len(ms[0])
+
+
+def test_the_roots_policy_comes_from_the_roots_q_pass():
+    torch.manual_seed(2)
+    net = build_net(SMALL, policy_residual=True, head_init_scale=1.0)
+    ev = NetEvaluator(net, TABLE)
+    balls, on, ms = states_and_macros(1, seed=3)
+    root = GameState(balls[0], on[0])
+    ev.q([root], [ms[0]])
+    n = ev.images
+    pi = ev.policy(root, ms[0])
+    assert ev.images == n  # no second forward pass
+    fresh = NetEvaluator(net, TABLE).policy(root, ms[0])
+    np.testing.assert_array_equal(pi, fresh)
+    # Used once: asked again (or for another state), it runs the net.
+    ev.policy(root, ms[0])
+    assert ev.images == n + len(ms[0])
