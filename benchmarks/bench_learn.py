@@ -1,5 +1,7 @@
-"""Learner throughput: inference images/s by batch size, Adam steps/s at batch 32, and
-self-play games/hour, for the small (configs/cpu.yaml) and the paper's network, on this machine.
+"""Learner throughput: inference images/s by batch size, the search evaluator's (state, macro)
+pairs/s, Adam steps/s at batch 32, and self-play games/hour, tuples/hour and Adam steps/s side
+by side (configs/cpu.yaml under its fastfiz noise, updates included), for the small
+(configs/cpu.yaml) and the paper's network, on this machine.
 
     python benchmarks/bench_learn.py [--json out.json] [--selfplay-s 30]
 """
@@ -63,8 +65,9 @@ def main():
             )
             dm = torch.zeros(b, 5)
             dm[:, 1] = 2.0
+            qp = torch.zeros(b)  # the prior of a q_residual net
             with torch.no_grad():
-                dt = _time(lambda net=net, xb=xb, dm=dm: net(xb, dm), 0.5)
+                dt = _time(lambda net=net, xb=xb, dm=dm, qp=qp: net(xb, dm, qp), 0.5)
             row["inference_images_per_s"][b] = b / dt
         # Adam steps at batch 32 (features of s and of every A' of s' included).
         learner = Learner(build_net(cfg.net), cfg.learner, table)
@@ -87,6 +90,15 @@ def main():
         ]
         batch = Batch(stack_transitions(ts))
         row["adam_steps_per_s"] = 1.0 / _time(lambda lr=learner, bt=batch: lr.step(bt), 2.0)
+        # What the search asks: Q and pi of 6 macros for each of 64 states in one call.
+        from learn.net_evaluator import NetEvaluator
+        from ninepool_ti.game import GameState
+
+        ev = NetEvaluator(build_net(cfg.net), table)
+        states = [GameState(balls[i], on[i]) for i in range(64)]
+        six = [o[:6] for o in om]
+        dt = _time(lambda ev=ev, st=states, ms=six: ev.q(st, ms), 1.0)
+        row["evaluator_pairs_per_s"] = sum(map(len, six)) / dt
         out["nets"][name] = row
     # Self-play games/hour on this machine with configs/cpu.yaml (updates included).
     with tempfile.TemporaryDirectory() as d:
@@ -96,7 +108,11 @@ def main():
         out["selfplay_cpu"] = {
             "games": s["games"],
             "wall_s": s["wall_s"],
+            "tuples": s["tuples"],
+            "updates": s["updates"],
             "games_per_hour": s["games"] / s["wall_s"] * 3600,
+            "tuples_per_hour": s["tuples"] / s["wall_s"] * 3600,
+            "adam_steps_per_s": s["updates"] / s["wall_s"],
             "games_per_day": s["games"] / s["wall_s"] * 86400,
         }
     out["paper_games_per_day"] = 80_000  # 16 CPUs + 2 GPUs (§III-C)
@@ -104,13 +120,15 @@ def main():
         ips = ", ".join(f"B={b}: {v:,.0f}" for b, v in row["inference_images_per_s"].items())
         print(
             f"{name:6} {row['parameters']:>11,} params | inference images/s {ips} | "
+            f"evaluator pairs/s: {row['evaluator_pairs_per_s']:,.0f} | "
             f"Adam steps/s at 32: {row['adam_steps_per_s']:.2f}"
         )
     sp = out["selfplay_cpu"]
     print(
         f"self-play (cpu.yaml, {out['threads']} threads, updates included): "
-        f"{sp['games_per_hour']:,.0f} games/hour = {sp['games_per_day']:,.0f}/day "
-        f"(paper: 80,000/day on 16 CPUs + 2 GPUs)"
+        f"{sp['games_per_hour']:,.0f} games/hour, {sp['tuples_per_hour']:,.0f} tuples/hour, "
+        f"{sp['adam_steps_per_s']:.2f} Adam steps/s "
+        f"(= {sp['games_per_day']:,.0f} games/day; paper: 80,000/day on 16 CPUs + 2 GPUs)"
     )
     write_json(args.json, out)
 

@@ -44,14 +44,30 @@ def load_player(checkpoint: str, device: str = "cpu"):
     return net, cfg
 
 
+#: The ``mcts`` player's search budget (``ninepool_ti.agents.MCTSAgent``'s defaults):
+#: ``rl:budget=mcts`` plays with it.
+MCTS_BUDGET = {
+    "search": {
+        "batch_size": 64,
+        "max_steps": 200,
+        "max_trials": None,
+        "mean_first": True,
+        "robust_candidates": 8,
+    },
+    "max_macros": 8,
+}
+
+
 class RLAgent(PlannerAgent):
     """``checkpoint``: a training checkpoint or weights file (default: the weights that ship
     with the package, ``learn.weights.DEFAULT``); or pass ``net`` and ``search`` directly.
 
     Under execution noise the search re-ranks its best candidates by noisy replays
     (``ninepool_ti.agents.planner.for_noise``), as ``mcts`` does. ``batch_size``,
-    ``max_steps`` and ``robust`` (when not 0) replace the checkpoint's search budget, e.g.
-    ``rl:max_steps=200,batch_size=64`` searches with the ``mcts`` player's budget.
+    ``max_steps``, ``max_trials`` (-1: no cap), ``max_macros`` and ``robust`` (when not 0)
+    replace the checkpoint's search budget; ``budget="mcts"`` searches with the ``mcts``
+    player's (``MCTS_BUDGET``), so the two differ only in their Q and pi:
+    ``rl:budget=mcts``.
     """
 
     name = "rl"
@@ -63,13 +79,28 @@ class RLAgent(PlannerAgent):
         net=None,
         search: SearchConfig | None = None,
         noise=None,
-        max_macros: int = 8,
+        max_macros: int = 0,
         device: str = "cpu",
         sweep: bool = False,
         batch_size: int = 0,
         max_steps: int = 0,
         robust: int = 0,
+        max_trials: int = 0,
+        budget: str = "",
     ):
+        if budget not in ("", "mcts"):
+            raise ConfigError(f"agent 'rl' option 'budget' must be 'mcts', not {budget!r}")
+        for key, value in (
+            ("batch_size", batch_size),
+            ("max_steps", max_steps),
+            ("robust", robust),
+            ("max_macros", max_macros),
+        ):
+            if value < 0:
+                raise ConfigError(f"agent 'rl' option {key!r} must be >= 0, not {value}")
+        if max_trials < -1:
+            raise ConfigError(f"agent 'rl' option 'max_trials' must be >= -1, not {max_trials}")
+        asked_macros = max_macros
         if net is None:
             if checkpoint is None:
                 checkpoint = weights.DEFAULT
@@ -79,15 +110,18 @@ class RLAgent(PlannerAgent):
                     )
             net, cfg = load_player(checkpoint, device)
             search = search or cfg.search
-            max_macros = cfg.selfplay.max_macros
+            max_macros = max_macros or cfg.selfplay.max_macros
             sweep = cfg.selfplay.sweep
         search = search or SearchConfig(batch_size=16)
-        budget = {"batch_size": batch_size, "max_steps": max_steps, "robust": robust}
-        for key, value in budget.items():
-            if value < 0:
-                raise ConfigError(f"agent 'rl' option {key!r} must be >= 0, not {value}")
-        search = dataclasses.replace(search, **{k: v for k, v in budget.items() if v})
-        super().__init__(for_noise(search, noise), noise, max_macros, sweep)
+        if budget == "mcts":
+            search = dataclasses.replace(search, **MCTS_BUDGET["search"])
+            max_macros = asked_macros or MCTS_BUDGET["max_macros"]
+            sweep = True
+        change = {"batch_size": batch_size, "max_steps": max_steps, "robust": robust}
+        search = dataclasses.replace(search, **{k: v for k, v in change.items() if v})
+        if max_trials:
+            search = dataclasses.replace(search, max_trials=None if max_trials < 0 else max_trials)
+        super().__init__(for_noise(search, noise), noise, max_macros or 8, sweep)
         self.net = net
         self.device = device
         self.explore_eps = 0.0  # self-play: chance of a random macro of Omega(s) instead of A*

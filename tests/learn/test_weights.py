@@ -89,3 +89,23 @@ def test_rl_without_a_checkpoint_plays_the_shipped_weights():
     assert agent.config.robust > 0
     r = play_run(agent, 0, 3, "fastfiz")
     assert r.shots >= 1
+
+
+def test_rl_with_the_mcts_budget_searches_as_mcts_does():
+    # rl:budget=mcts and mcts differ only in their evaluator: the same search settings,
+    # Omega(s) size and sweeps, with noise and without.
+    from ninepool_ti.agents import make_agent
+
+    for noise in ("fastfiz", None):
+        rl = make_agent("rl:budget=mcts", noise=noise)
+        mcts = make_agent("mcts", noise=noise)
+        assert rl.config == mcts.config
+        assert (rl.max_macros, rl.sweep) == (mcts.max_macros, mcts.sweep)
+    rl = make_agent("rl:budget=mcts,max_trials=500,max_macros=5", noise="fastfiz")
+    assert rl.config.max_trials == 500 and rl.max_macros == 5
+    shipped = make_agent("rl", noise="fastfiz")
+    assert shipped.config.max_trials is not None  # the checkpoint's own cap
+    assert make_agent("rl:max_trials=-1", noise="fastfiz").config.max_trials is None
+    for bad, msg in (("budget=fast", "'budget' must be"), ("max_trials=-2", ">= -1")):
+        with pytest.raises(ConfigError, match=msg):
+            make_agent(f"rl:{bad}")
