@@ -24,7 +24,7 @@ import numpy as np
 from bench_common import write_json
 
 from ninepool_ti import make_table
-from ninepool_ti.cli import write_json_atomic
+from ninepool_ti.cli import json_text
 from ninepool_ti.game import random_actions, random_layouts
 from ninepool_ti.io.shotfile import (
     CHUNK,
@@ -104,8 +104,9 @@ def phases(src: str, out: str, judge: bool) -> dict:
         with clock("records"):
             judged = verdicts(batch, res, first, ctxs) if judge else None
             records += result_records(batch, res, judged, None, first)
-    with clock("write"):
-        write_json_atomic(out, {"table": table.name, "results": records})
+    with clock("write"):  # as the command writes it
+        with open(out, "w") as f:
+            f.write(json_text({"table": table.name, "results": records}))
     return clock.t
 
 
