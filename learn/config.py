@@ -28,6 +28,7 @@ from learn.learner import LearnerConfig, atomic_write
 from learn.nets import NetConfig
 from ninepool_ti import ConfigError, get_noise
 from ninepool_ti.game.features import N_PLANES, H, W
+from ninepool_ti.io import read_text
 from search import SearchConfig
 
 
@@ -336,17 +337,9 @@ def find(spec: str) -> str:
 
 def load(path: str, overrides=()) -> TrainConfig:
     """A config file, with ``overrides`` ["section.key=value", ...] (values parsed as YAML)."""
+    text = read_text(path, "YAML config file", ConfigError)
     try:
-        with open(path, encoding="utf-8") as f:
-            d = yaml.safe_load(f) or {}
-    except FileNotFoundError:
-        raise ConfigError(f"no such config file: {path}") from None
-    except IsADirectoryError:
-        raise ConfigError(f"{path} is a directory, not a YAML config file") from None
-    except UnicodeDecodeError:
-        raise ConfigError(f"{path} is not a UTF-8 text file") from None
-    except OSError as e:
-        raise ConfigError(f"cannot read {path}: {e.strerror or e}") from None
+        d = yaml.safe_load(text) or {}
     except yaml.YAMLError as e:
         raise ConfigError(f"{path} is not valid YAML: {_one_line(e)}") from None
     source = f"{path} with --set" if overrides else path

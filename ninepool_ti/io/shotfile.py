@@ -214,28 +214,34 @@ def _object(pairs):
     return out
 
 
-def read_json(path: str):
-    """The JSON document in file ``path``: strict UTF-8 JSON (a UTF-8 byte-order mark is
-    allowed), no integer literal longer than 30 digits, no repeated key in an object (NaN
-    and Infinity are read, for the checks that name the field to refuse). Any fault is an
-    InputError naming the file."""
+def read_text(path: str, kind: str = "JSON file", error=InputError) -> str:
+    """The text of file ``path``, strict UTF-8 (a UTF-8 byte-order mark is allowed); any fault
+    is one ``error`` naming the file (``kind``: what the file should be, for the message)."""
     try:
         with open(path, "rb") as f:
             data = f.read()
     except FileNotFoundError:
-        raise InputError(f"no such file: {path}") from None
+        raise error(f"no such file: {path}") from None
     except IsADirectoryError:
-        raise InputError(f"{path} is a folder, not a JSON file") from None
+        raise error(f"{path} is a folder, not a {kind}") from None
     except OSError as e:
-        raise InputError(f"cannot read {path}: {e.strerror}") from None
+        raise error(f"cannot read {path}: {e.strerror}") from None
     if data[:2] in (b"\xff\xfe", b"\xfe\xff") or b"\x00" in data[:4]:
-        raise InputError(f"{path} is UTF-16 or UTF-32 text; save it as UTF-8")
+        raise error(f"{path} is UTF-16 or UTF-32 text; save it as UTF-8")
     try:
-        text = data.decode("utf-8-sig")
+        return data.decode("utf-8-sig")
     except UnicodeDecodeError as e:
-        raise InputError(
+        raise error(
             f"{path} is not UTF-8 text (byte 0x{data[e.start]:02x} at offset {e.start})"
         ) from None
+
+
+def read_json(path: str):
+    """The JSON document in file ``path``: strict UTF-8 JSON (``read_text``), no integer
+    literal longer than 30 digits, no repeated key in an object (NaN and Infinity are read,
+    for the checks that name the field to refuse). Any fault is an InputError naming the
+    file."""
+    text = read_text(path)
     try:
         return json.loads(text, parse_int=_int, object_pairs_hook=_object)
     except json.JSONDecodeError as e:
