@@ -41,7 +41,7 @@ from learn.nets import QPiNet, build_net, prior_q
 from learn.replay_buffer import Batch
 from ninepool_ti import ConfigError
 from ninepool_ti.game import macros_batch
-from ninepool_ti.game.features import N_PLANES, H, W, features
+from ninepool_ti.game.features import N_PLANES, P_PATH, H, W, features, pair_planes
 from ninepool_ti.physics import Table, make_table
 
 CHECKPOINT_FORMAT = "ninepool-learner-1"
@@ -116,7 +116,7 @@ class Learner:
         low = torch.tensor(ncfg.micro_low, dtype=torch.float32, device=self.device)
         high = torch.tensor(ncfg.micro_high, dtype=torch.float32, device=self.device)
         self._low, self._high, self._span = low, high, (high - low).clamp_min(1e-12)
-        self._cur, self._next = _Planes(), _Planes()
+        self._cur = _Planes()
 
     # ----- inputs ------------------------------------------------------------------------------
     def _tensor(self, a) -> torch.Tensor:
@@ -154,20 +154,22 @@ class Learner:
         counts = np.array([len(o) for o in omega])
         boot[live[counts > 0]] = True
         if counts.sum() > 0:
-            out = self._next.get(int(counts.sum()))
-            x, si = features(
-                batch.next_balls[live],
-                batch.next_on_table[live],
-                omega,
-                self.table,
-                out=out,
-                channels_last=True,
+            # Each next state's planes once, each (s', A') pair's path plane once.
+            planes, paths, prow, si = pair_planes(
+                batch.next_balls[live], batch.next_on_table[live], omega, self.table
             )
             prior = None
             if self.net.cfg.q_residual:
                 flat = [m for o in omega for m in o]
                 prior = torch.from_numpy(prior_q(flat, self.net.cfg.q_prior_sigma_deg))
-            q = self.bootstrap_net().value(torch.from_numpy(x).to(self.device), prior)
+            boot_net = self.bootstrap_net()
+            h = boot_net.trunk_pairs(
+                torch.from_numpy(planes).to(self.device),
+                torch.from_numpy(paths).to(self.device),
+                torch.from_numpy(prow).to(self.device),
+                P_PATH,
+            )
+            q = boot_net.q_from(h, prior)
             rows = torch.from_numpy(live[si]).to(self.device)
             best = torch.full((B,), -torch.inf, dtype=q.dtype, device=self.device)
             best = best.scatter_reduce(0, rows, q, reduce="amax")
