@@ -40,6 +40,9 @@ class GameResult:
     shots: int
     decision_s: list = field(default_factory=list)
     records: list = field(default_factory=list)  # ShotRecords (break first) when kept
+    # Shots of the agent stopped at the simulator's event cap (PhysicsParams.max_events) with
+    # balls still moving: the game goes on from where they were (a fuzzer met 1 in 1.2 million).
+    truncated: int = 0
 
 
 def wilson(k: int, n: int, z: float = 1.96):
@@ -147,6 +150,7 @@ def play_run(
         if on_shot is not None:
             on_shot(state, dec, rec)
         out.shots += 1
+        out.truncated += bool(rec.results.truncated[0])
         if keep:
             out.records.append(rec)
         v = rec.verdict
@@ -177,7 +181,7 @@ def evaluate(
     """Run the protocol for ``games`` games; returns the JSON-ready summary."""
     table = table or make_table("9ft")
     hist = np.zeros(10, int)
-    runs, shots, dts = 0, 0, []
+    runs, shots, dts, truncated = 0, 0, [], 0
     it = range(games)
     bar = None
     if progress:
@@ -190,6 +194,7 @@ def evaluate(
         runs += r.run_out
         hist[9 if r.run_out else min(r.pocketed, 8)] += 1
         shots += r.shots
+        truncated += r.truncated
         dts += r.decision_s
         if bar is not None:
             bar.set_postfix(run_out=f"{runs / (g + 1):.2f}")
@@ -202,6 +207,7 @@ def evaluate(
         "run_out_ci95": wilson(runs, games),
         "consecutive_hist": hist.tolist(),
         "shots": shots,
+        "truncated_shots": truncated,
         "mean_decision_s": float(np.mean(dts)) if dts else 0.0,
     }
 

@@ -53,8 +53,10 @@ def test_eval_cli_writes_json_and_png(tmp_path):
         "run_out_ci95",
         "consecutive_hist",
         "shots",
+        "truncated_shots",
         "mean_decision_s",
     }
+    assert d["truncated_shots"] == 0
     assert (tmp_path / "ev.png").stat().st_size > 1000
     assert main(["eval", "--agent", "nobody", "--games", "1", "--quiet"]) == 2
 
@@ -74,6 +76,25 @@ def test_a_simulator_state_that_fails_validation_is_reported_as_our_bug(monkeypa
     monkeypatch.setattr(E, "play_shot", broken)
     with pytest.raises(RuntimeError, match=r"internal error in game 3 of seed 5, shot 0"):
         E.play_run(get_agent("greedy"), 3, 5)
+
+
+def test_shots_stopped_at_the_event_cap_are_counted(monkeypatch):
+    # Real caps are about one shot in a million: mark every other agent shot as stopped there.
+    import ninepool_ti.game.runout as E
+    from ninepool_ti.agents import get_agent
+
+    real, seen = E.play_shot, []
+
+    def capped(*a, **kw):
+        nxt, rec = real(*a, **kw)
+        if "shot_index" in kw:  # not the break
+            seen.append(kw["shot_index"] % 2 == 0)
+            rec.results.truncated[0] = seen[-1]
+        return nxt, rec
+
+    monkeypatch.setattr(E, "play_shot", capped)
+    s = E.evaluate(get_agent("greedy"), games=4, seed=2, progress=False)
+    assert s["shots"] == len(seen) and s["truncated_shots"] == sum(seen) >= 1
 
 
 def test_mean_decision_s_leaves_out_the_kernels_compilation():
