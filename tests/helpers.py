@@ -23,3 +23,19 @@ def shot_arrays(balls: dict, action, n=1):
 def simulate_one(balls: dict, action, **kw):
     b, on, a = shot_arrays(balls, action)
     return simulate_shots(b, on, a, **kw)
+
+
+def two_shot_game(table):
+    """[break, shot] ShotRecords (traced) of a tiny game: a break from (0.635, 0.5) at the
+    1 ball, then the easiest macro's shot at the ball on, at its natural speed."""
+    from ninepool_ti.game.omega import macros, natural_speed
+    from ninepool_ti.game.state import new_game, place_cue_ball, play_shot
+
+    g = new_game(np.random.default_rng(0), table)
+    g = place_cue_ball(g, [0.635, 0.5], table)
+    aim = np.degrees(np.arctan2(*(g.balls[1] - g.balls[0])[::-1]))
+    g, brk = play_shot(g, [6.0, aim, 0.0, 0.0, 0.0], table=table, trace=True)
+    m = macros(g.balls, g.on_table, table)[0]
+    g, shot = play_shot(g, [natural_speed(m), m.phi, 0, 0, 0], table=table, trace=True)
+    shot.macro = m
+    return [brk, shot]

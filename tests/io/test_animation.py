@@ -6,11 +6,10 @@ from types import SimpleNamespace
 import cv2
 import numpy as np
 import pytest
+from helpers import two_shot_game
 from PIL import Image
 
 from ninepool_ti.errors import NinepoolError
-from ninepool_ti.game.omega import macros, natural_speed
-from ninepool_ti.game.state import new_game, place_cue_ball, play_shot
 from ninepool_ti.io import animation as replay
 from ninepool_ti.io.render import BALL_COLOURS
 from ninepool_ti.physics.table import make_table
@@ -23,14 +22,7 @@ FPS = 10
 @pytest.fixture(scope="module")
 def game():
     """The break and one shot at the ball on along its easiest macro (simulated, traced)."""
-    g = new_game(np.random.default_rng(0), TABLE)
-    g = place_cue_ball(g, [0.635, 0.5], TABLE)
-    aim = np.degrees(np.arctan2(*(g.balls[1] - g.balls[0])[::-1]))
-    g, brk = play_shot(g, [6.0, aim, 0.0, 0.0, 0.0], table=TABLE, trace=True)
-    m = macros(g.balls, g.on_table, TABLE)[0]
-    g, shot = play_shot(g, [natural_speed(m), m.phi, 0, 0, 0], table=TABLE, trace=True)
-    shot.macro = m
-    recs = [brk, shot]
+    brk, shot = recs = two_shot_game(TABLE)
     for r in recs:
         assert r.results.on_table[0, 0]  # the cue ball stays up: its final pixel is checkable
     assert (brk.results.pocket[0, 1:] >= 0).any()  # the break pots a ball

@@ -11,10 +11,9 @@ import subprocess
 import cv2
 import numpy as np
 import pytest
+from helpers import two_shot_game
 
 from ninepool_ti.cli import main
-from ninepool_ti.game.omega import macros, natural_speed
-from ninepool_ti.game.state import new_game, place_cue_ball, play_shot
 from ninepool_ti.io import html as page
 from ninepool_ti.io.animation import ball_positions
 from ninepool_ti.io.render import BALL_COLOURS
@@ -39,15 +38,9 @@ SHOT_FILE = {
 @pytest.fixture(scope="module")
 def game():
     """The break and one shot at the ball on along its easiest macro (simulated, traced)."""
-    g = new_game(np.random.default_rng(0), TABLE)
-    g = place_cue_ball(g, [0.635, 0.5], TABLE)
-    aim = np.degrees(np.arctan2(*(g.balls[1] - g.balls[0])[::-1]))
-    g, brk = play_shot(g, [6.0, aim, 0.0, 0.0, 0.0], table=TABLE, trace=True)
-    m = macros(g.balls, g.on_table, TABLE)[0]
-    g, shot = play_shot(g, [natural_speed(m), m.phi, 0, 0, 0], table=TABLE, trace=True)
-    shot.macro = m
+    brk, shot = recs = two_shot_game(TABLE)
     assert (brk.results.pocket[0, 1:] >= 0).any()  # the break pots a ball: one is hidden
-    return [brk, shot]
+    return recs
 
 
 def page_data(text: str) -> dict:
