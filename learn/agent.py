@@ -44,8 +44,8 @@ def load_player(checkpoint: str, device: str = "cpu"):
     return net, cfg
 
 
-#: The ``mcts`` player's search budget (``ninepool_ti.agents.MCTSAgent``'s defaults):
-#: ``rl:budget=mcts`` plays with it.
+#: The ``mcts`` player's search budget (``ninepool_ti.agents.MCTSAgent``'s defaults): a
+#: player loaded from a checkpoint or weights file plays with it unless ``budget="checkpoint"``.
 MCTS_BUDGET = {
     "search": {
         "batch_size": 64,
@@ -63,11 +63,14 @@ class RLAgent(PlannerAgent):
     with the package, ``learn.weights.DEFAULT``); or pass ``net`` and ``search`` directly.
 
     Under execution noise the search re-ranks its best candidates by noisy replays
-    (``ninepool_ti.agents.planner.for_noise``), as ``mcts`` does. ``batch_size``,
-    ``max_steps``, ``max_trials`` (-1: no cap), ``max_macros`` and ``robust`` (when not 0)
-    replace the checkpoint's search budget; ``budget="mcts"`` searches with the ``mcts``
-    player's (``MCTS_BUDGET``), so the two differ only in their Q and pi:
-    ``rl:budget=mcts``.
+    (``ninepool_ti.agents.planner.for_noise``), as ``mcts`` does. ``budget``: the search
+    settings of a player loaded from a file: ``"mcts"`` (the default there) the ``mcts``
+    player's (``MCTSAgent``'s batch, MAXSTEPS, no trial cap, 8 macros, sweeps), so the two
+    differ only in their Q and pi; ``"checkpoint"`` the ones it was trained with (a smaller
+    search in ``cpu.yaml``). Given ``net`` and ``search`` (self-play, the training run's own
+    evaluation) the player searches with ``search``. ``batch_size``, ``max_steps``,
+    ``max_trials`` (-1: no cap), ``max_macros`` and ``robust`` (when not 0) then replace single
+    settings: ``rl:budget=checkpoint,max_steps=200``.
     """
 
     name = "rl"
@@ -88,8 +91,10 @@ class RLAgent(PlannerAgent):
         max_trials: int = 0,
         budget: str = "",
     ):
-        if budget not in ("", "mcts"):
-            raise ConfigError(f"agent 'rl' option 'budget' must be 'mcts', not {budget!r}")
+        if budget not in ("", "mcts", "checkpoint"):
+            raise ConfigError(
+                f"agent 'rl' option 'budget' must be 'mcts' or 'checkpoint', not {budget!r}"
+            )
         for key, value in (
             ("batch_size", batch_size),
             ("max_steps", max_steps),
@@ -109,6 +114,7 @@ class RLAgent(PlannerAgent):
                         "no shipped weights in this install: give --checkpoint runs/NAME/ckpt.pt"
                     )
             net, cfg = load_player(checkpoint, device)
+            budget = budget or ("checkpoint" if search is not None else "mcts")
             search = search or cfg.search
             max_macros = max_macros or cfg.selfplay.max_macros
             sweep = cfg.selfplay.sweep

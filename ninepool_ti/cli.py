@@ -340,7 +340,8 @@ def add_eval(sub) -> None:
         "--agent",
         default="greedy",
         help="agent name (random, greedy, mcts, rl), optionally with options: "
-        "greedy:sweep=true, mcts:robust=64,sweep=false",
+        "greedy:sweep=true, mcts:robust=64,sweep=false, rl:budget=checkpoint (rl searches "
+        "with mcts's budget unless told to use the one it was trained with)",
     )
     e.add_argument("--games", type=_positive, default=200, help="games to play (200)")
     e.add_argument(

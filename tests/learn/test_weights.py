@@ -103,9 +103,11 @@ def test_rl_with_the_mcts_budget_searches_as_mcts_does():
         assert (rl.max_macros, rl.sweep) == (mcts.max_macros, mcts.sweep)
     rl = make_agent("rl:budget=mcts,max_trials=500,max_macros=5", noise="fastfiz")
     assert rl.config.max_trials == 500 and rl.max_macros == 5
-    shipped = make_agent("rl", noise="fastfiz")
-    assert shipped.config.max_trials is not None  # the checkpoint's own cap
-    assert make_agent("rl:max_trials=-1", noise="fastfiz").config.max_trials is None
+    # A player loaded from a file searches with mcts's budget unless told otherwise.
+    assert make_agent("rl", noise="fastfiz").config == make_agent("mcts", noise="fastfiz").config
+    own = make_agent("rl:budget=checkpoint", noise="fastfiz")
+    assert own.config.max_trials == 160 and own.max_macros == 6  # configs/cpu.yaml's
+    assert make_agent("rl:budget=checkpoint,max_trials=-1").config.max_trials is None
     for bad, msg in (("budget=fast", "'budget' must be"), ("max_trials=-2", ">= -1")):
         with pytest.raises(ConfigError, match=msg):
             make_agent(f"rl:{bad}")
