@@ -10,7 +10,8 @@ threads and ``NINEPOOL_TI_CACHE`` moves the kernel cache.
 Taichi compiles a kernel on its first launch in a process: about 25 s for the physics on a
 cold offline cache, well under a second from the cache. Launches go through ``first_launch``,
 which says so on stderr before a compilation and counts the seconds of first launches
-(``compile_seconds``), so that timings can leave them out.
+(``compile_seconds``), so that timings can leave them out. Later launches of a hot kernel can
+go through ``DirectLaunch``, which skips Taichi's per-call argument handling.
 """
 
 from __future__ import annotations
@@ -142,6 +143,52 @@ def first_launch(key, kernel=None):
         with contextlib.suppress(OSError):  # a read-only cache: the line shows again next time
             os.makedirs(os.path.dirname(stamp), exist_ok=True)
             open(stamp, "w").close()
+
+
+class DirectLaunch:
+    """Launch one compiled instance of a kernel without Taichi's Python argument handling.
+
+    ``Kernel.__call__`` works out the instance from every argument, and reads each numpy
+    array's address, on every launch: on this 2-core CPU about 45 us a launch plus 12 us an
+    ndarray argument (docs/physics.md, "Throughput"), most of a small batch's time. A
+    DirectLaunch is built after an ordinary launch with the same kinds of arguments (so the
+    instance is compiled); a call passes, in the kernel's argument order without its template
+    arguments, ``(address, nbytes, shape)`` for each ndarray argument, then the ints. The caller
+    vouches that dtypes and numbers of dimensions are those of the ordinary launch, and keeps
+    the arrays alive during the call. CPU only: ``build`` returns None elsewhere, or where this
+    Taichi lacks the internals used (callers then launch the ordinary way)."""
+
+    def __init__(self, compiled, prog):
+        self._kernel = compiled
+        self._prog = prog
+        self._cfg = prog.config()
+        self._caps = prog.get_device_caps()
+
+    @classmethod
+    def build(cls, kernel, args):
+        if _STATE["arch"] != "cpu":
+            return None
+        try:
+            primal = kernel._primal
+            key = primal.ensure_compiled(*args)
+            return cls(primal.compiled_kernels[key], ti.lang.impl.get_runtime().prog)
+        except (AttributeError, KeyError, TypeError):
+            return None
+
+    def __call__(self, arrays, ints=()):
+        ctx = self._kernel.make_launch_context()
+        for i, (ptr, nbytes, shape) in enumerate(arrays):
+            ctx.set_arg_external_array_with_shape((i,), ptr, nbytes, shape, 0)
+        k = len(arrays)
+        for i, v in enumerate(ints):
+            ctx.set_arg_int((k + i,), int(v))
+        prog = self._prog
+        prog.launch_kernel(prog.compile_kernel(self._cfg, self._caps, self._kernel), ctx)
+
+
+def launched(key) -> bool:
+    """Whether kernel variant ``key`` has had its first launch in this process."""
+    return key in _LAUNCHED
 
 
 def _stamp(key, kernel):

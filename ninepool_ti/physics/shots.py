@@ -6,6 +6,8 @@ Conventions (the same as pooltool's): SI units; a shot is (V0, phi, theta, a, b)
 
 from __future__ import annotations
 
+import functools
+import threading
 from dataclasses import dataclass, field
 from typing import Optional
 
@@ -85,6 +87,13 @@ class Trace:
     events: np.ndarray  # [N, M, 3] i32 event kind, ball, other ball / -1 (kernels/layout.py)
     length: np.ndarray  # [N] i32 events recorded (capped at M; see ``overflow``)
     overflow: np.ndarray  # [N] bool more events than M happened
+
+
+@functools.lru_cache(maxsize=1)
+def _default_table() -> Table:
+    # One 9-ft table for calls that pass none: make_table reads a file and the table's kernel
+    # vector and playing area are computed once per Table object (about 1 ms).
+    return make_table("9ft")
 
 
 def validate(
@@ -173,8 +182,8 @@ def simulate_shots(
     Results of a shot do not depend on N, the thread count or run order.
     """
     params = params or DEFAULT
-    table = table or make_table("9ft")
-    balls = np.ascontiguousarray(balls, dtype=np.float64)
+    table = table or _default_table()
+    balls = np.asarray(balls, dtype=np.float64)
     actions = np.ascontiguousarray(actions, dtype=np.float64)
     on_table = np.asarray(on_table, dtype=bool)
     if balls.ndim != 3 or balls.shape[1:] != (L.NB, 2):
@@ -193,68 +202,142 @@ def simulate_shots(
     runtime.init()
     now = runtime.current()
     fp = np.float64 if now["fp"] == "f64" else np.float32
-    n_alloc = max(n, 1)
     m = max(int(trace_len), 1) if trace else 1
-    tn = n_alloc if trace else 1
-    bs = np.zeros((n_alloc, L.NB, 8), fp)
-    bi = np.zeros((n_alloc, L.NB, 4), np.int32)
-    bt = np.zeros((n_alloc, L.NB, 2), fp)
-    pt = np.zeros((n_alloc, L.NPAIRS), fp)
-    o_i = np.zeros((n_alloc, L.NB, 4), np.int32)
-    o_s = np.zeros((n_alloc, L.S_SIZE), np.int32)
-    o_f = np.zeros((n_alloc, L.F_SIZE), fp)
-    tr_t = np.zeros((tn, m), fp)
-    tr_s = np.zeros((tn, m, L.NB, 8), fp)
-    tr_e = np.zeros((tn, m, 3), np.int32)
     # The parameters (layout.P_*), then the table (layout.E_*); built once per (table, params).
     env = table.kernel_env(params.pack, key=("physics", params)).astype(fp, copy=False)
-    if n > 0:
-        inp = np.concatenate([balls.reshape(n, 2 * L.NB), on_table, actions], axis=1).astype(fp)
-        serial = runtime.serial_launch(n, now)
-        with runtime.first_launch(("simulate", serial), simulate_kernel):
-            simulate_kernel(
-                inp,
-                env,
-                bs,
-                bi,
-                bt,
-                pt,
-                o_i,
-                o_s,
-                o_f,
-                tr_t,
-                tr_s,
-                tr_e,
-                int(trace),
-                serial,
+    with _LOCK:
+        buf = _Buffers.get(max(n, 1), fp)
+        inp = buf.inp
+        inp[:n, L.I_XY : L.I_ON] = balls.reshape(n, 2 * L.NB)
+        inp[:n, L.I_ON : L.I_ACT] = on_table
+        inp[:n, L.I_ACT :] = actions
+        if trace:
+            # Returned as they are, so new ones each call (most of a traced call's time is
+            # filling these, not launching).
+            tr_arrays = (
+                np.zeros((n, m), fp),
+                np.zeros((n, m, L.NB, 8), fp),
+                np.zeros((n, m, 3), np.int32),
             )
+        else:
+            tr_arrays = buf.no_trace
+        if n > 0:
+            _launch(runtime.serial_launch(n, now), buf, n, env, tr_arrays, int(trace))
+        out = _results(buf, n, trace, m, tr_arrays)
+    return ShotResults(**out, actions=actions, table=table, params=params)
+
+
+# Batches up to this many shots reuse the buffers below; larger ones (where a launch's fixed
+# cost is negligible) get arrays of their own, freed after the call.
+KEEP_MAX_SHOTS = 16384
+_LOCK = threading.Lock()  # one caller at a time uses the kept buffers (Taichi is one-threaded)
+_DIRECT = {}  # serial flag -> runtime.DirectLaunch of that kernel instance (or None: none)
+_ENV_ADDR = [None, 0]  # the last env array and its address
+
+
+class _Buffers:
+    """The kernel's input, work and output arrays for up to ``cap`` shots, kept between calls
+    (the kernel initialises every entry it reads, so nothing is cleared between shots); the
+    results are copies. ``get`` hands out the kept set, grown (doubled) when a batch needs
+    more."""
+
+    NAMES = ("inp", "bs", "bi", "bt", "pt", "o_i", "o_s", "o_f")
+    kept = None
+
+    def __init__(self, cap, fp):
+        self.cap, self.fp = cap, fp
+        shapes = dict(
+            inp=((L.I_SIZE,), fp),
+            bs=((L.NB, 8), fp),
+            bi=((L.NB, 4), np.int32),
+            bt=((L.NB, 2), fp),
+            pt=((L.NPAIRS,), fp),
+            o_i=((L.NB, 4), np.int32),
+            o_s=((L.S_SIZE,), np.int32),
+            o_f=((L.F_SIZE,), fp),
+        )
+        self.args = []  # (name, address, bytes per shot, shape of a shot's block)
+        for name in self.NAMES:
+            shape, dtype = shapes[name]
+            a = np.zeros((cap, *shape), dtype)
+            setattr(self, name, a)
+            self.args.append((name, a.ctypes.data, a.nbytes // cap, shape))
+        self.no_trace = (
+            np.zeros((1, 1), fp),
+            np.zeros((1, 1, L.NB, 8), fp),
+            np.zeros((1, 1, 3), np.int32),
+        )
+        self.no_trace_args = [_direct_arg(a) for a in self.no_trace]
+
+    @classmethod
+    def get(cls, n, fp):
+        kept = cls.kept
+        if kept is not None and kept.cap >= n and kept.fp is fp:
+            return kept
+        if n > KEEP_MAX_SHOTS:
+            return cls(n, fp)
+        cap = n if kept is None or kept.fp is not fp else min(max(n, 2 * kept.cap), KEEP_MAX_SHOTS)
+        cls.kept = cls(max(cap, 64), fp)
+        return cls.kept
+
+    def views(self, n):
+        return [getattr(self, name)[:n] for name in self.NAMES]
+
+
+def _direct_arg(a):
+    return (a.ctypes.data, a.nbytes, a.shape)
+
+
+def _launch(serial, buf, n, env, tr_arrays, trace):
+    """One launch of the kernel instance ``serial`` over the first n rows of ``buf``."""
+    direct = _DIRECT.get(serial)
+    if direct is not None:
+        if _ENV_ADDR[0] is not env:
+            _ENV_ADDR[:] = [env, env.ctypes.data]
+        args = [(addr, n * row, (n, *shape)) for _, addr, row, shape in buf.args]
+        args.insert(1, (_ENV_ADDR[1], env.nbytes, env.shape))
+        if tr_arrays is buf.no_trace:
+            args += buf.no_trace_args
+        else:
+            args += [_direct_arg(a) for a in tr_arrays]
+        direct(args, (trace,))
+        return
+    views = buf.views(n)
+    args = (views[0], env, *views[1:], *tr_arrays, trace, serial)
+    with runtime.first_launch(("simulate", serial), simulate_kernel):
+        simulate_kernel(*args)
+    if serial not in _DIRECT:
+        _DIRECT[serial] = runtime.DirectLaunch.build(simulate_kernel, args)
+
+
+def _results(buf, n, trace, m, tr_arrays) -> dict:
+    """ShotResults' arrays (copies: the buffers serve the next call) for the first n shots."""
     s = slice(0, n)
+    o_i, o_s, o_f = buf.o_i[s], buf.o_s[s], buf.o_f[s]
     tr = None
     if trace:
+        tr_t, tr_s, tr_e = tr_arrays
         tr = Trace(
-            times=tr_t[s].astype(np.float64),
-            states=tr_s[s].astype(np.float64),
-            events=tr_e[s],
-            length=np.minimum(o_s[s, L.S_TRACED], m),
-            overflow=o_s[s, L.S_TRACED] > m,
+            times=tr_t.astype(np.float64, copy=False),
+            states=tr_s.astype(np.float64, copy=False),
+            events=tr_e,
+            length=np.minimum(o_s[:, L.S_TRACED], m),
+            overflow=o_s[:, L.S_TRACED] > m,
         )
-    state = o_i[s, :, 0].astype(np.int8)
-    return ShotResults(
-        final_xy=bs[s, :, :2].astype(np.float64),
+    state = o_i[:, :, 0].astype(np.int8)
+    return dict(
+        final_xy=buf.bs[s, :, :2].astype(np.float64),
         final_state=state,
         on_table=state != L.POCKETED,
-        pocket=o_i[s, :, 1].astype(np.int8),
-        pocket_time=o_f[s, : L.NB].astype(np.float64),
-        first_hit=o_s[s, 1].astype(np.int8),
-        first_hit_time=o_f[s, L.F_FIRST_HIT].astype(np.float64),
-        cushion_hits=o_i[s, :, 2],
-        rail_after_contact=o_i[s, :, 3],
-        n_events=o_s[s, 0],
-        n_ball_ball=o_s[s, 3],
-        t_total=o_f[s, L.F_TOTAL].astype(np.float64),
-        truncated=o_s[s, 2].astype(bool),
-        actions=actions,
+        pocket=o_i[:, :, 1].astype(np.int8),
+        pocket_time=o_f[:, : L.NB].astype(np.float64),
+        first_hit=o_s[:, 1].astype(np.int8),
+        first_hit_time=o_f[:, L.F_FIRST_HIT].astype(np.float64),
+        cushion_hits=o_i[:, :, 2].copy(),
+        rail_after_contact=o_i[:, :, 3].copy(),
+        n_events=o_s[:, 0].copy(),
+        n_ball_ball=o_s[:, 3].copy(),
+        t_total=o_f[:, L.F_TOTAL].astype(np.float64),
+        truncated=o_s[:, 2].astype(bool),
         trace=tr,
-        table=table,
-        params=params,
     )

@@ -78,20 +78,64 @@ def test_which_launches_run_serialised():
 
 
 def test_simulate_shots_launches_the_instance_serial_launch_picks(monkeypatch, random_batch):
-    import ninepool_ti.physics.shots as kernel_module
+    import ninepool_ti.physics.shots as shots
     from ninepool_ti.physics import runtime
     from ninepool_ti.physics.runtime import serial_launch
 
     seen = []
-    real = kernel_module.simulate_kernel
+    real = shots._launch
 
-    def spy(*args):
-        seen.append(args[-1])
-        return real(*args)
+    def spy(serial, *args):
+        seen.append(serial)
+        return real(serial, *args)
 
-    monkeypatch.setattr(kernel_module, "simulate_kernel", spy)
+    monkeypatch.setattr(shots, "_launch", spy)
     balls, on, act = random_batch
     for n in (1, 2, 64):
         simulate_shots(balls[:n], on[:n], act[:n])
     assert seen == [serial_launch(n, runtime.current()) for n in (1, 2, 64)]
     assert seen[0] is True
+
+
+def _all_arrays(r):
+    out = {k: v for k, v in vars(r).items() if isinstance(v, np.ndarray)}
+    if r.trace is not None:
+        out.update({"trace." + k: v for k, v in vars(r.trace).items()})
+    return out
+
+
+def test_kept_buffers_give_the_results_of_fresh_ones(monkeypatch, random_batch, breaks_batch):
+    # Calls of growing and shrinking N reuse (and grow) the kept buffers and launch without
+    # Taichi's argument handling; every array equals that of a call with buffers of its own
+    # launched the ordinary way, traced and noisy calls included, and no result shares memory
+    # with the buffers (the later calls would have changed it).
+    import ninepool_ti.physics.shots as shots
+    from ninepool_ti.physics import runtime
+
+    balls = np.concatenate([breaks_batch[0][:40], random_batch[0][:260]])
+    on = np.concatenate([breaks_batch[1][:40], random_batch[1][:260]])
+    act = np.concatenate([breaks_batch[2][:40], random_batch[2][:260]])
+    calls = [
+        (1, {}),
+        (64, dict(trace=True, trace_len=200)),
+        (3, dict(noise="fastfiz", seed=5)),
+        (300, {}),
+        (1, dict(trace=True)),
+        (64, dict(noise="fastfiz", seed=5, trace=True, trace_len=16)),
+        (2, {}),
+    ]
+    monkeypatch.setattr(shots._Buffers, "kept", None)
+    kept = [simulate_shots(balls[:n], on[:n], act[:n], **kw) for n, kw in calls]
+    assert shots._Buffers.kept.cap >= 300
+    assert any(d is not None for d in shots._DIRECT.values())
+    monkeypatch.setattr(shots._Buffers, "get", classmethod(lambda cls, n, fp: cls(n, fp)))
+    monkeypatch.setattr(shots, "_DIRECT", {})
+    monkeypatch.setattr(runtime.DirectLaunch, "build", classmethod(lambda cls, k, a: None))
+    for (n, kw), a in zip(calls, kept):
+        b = simulate_shots(balls[:n], on[:n], act[:n], **kw)
+        xa, xb = _all_arrays(a), _all_arrays(b)
+        assert xa.keys() == xb.keys() and len(a) == n
+        for k in xa:
+            assert xa[k].dtype == xb[k].dtype and np.array_equal(xa[k], xb[k]), (n, k)
+    assert sum(int(r.n_ball_ball.sum()) for r in kept) > 0
+    assert kept[1].trace.length.max() > 1
