@@ -241,27 +241,23 @@ class _Buffers:
     results are copies. ``get`` hands out the kept set, grown (doubled) when a batch needs
     more."""
 
-    NAMES = ("inp", "bs", "bi", "bt", "pt", "o_i", "o_s", "o_f")
+    NAMES = ("pt", "bs", "bi")  # the kernel's packed arrays (layout.py, BS_T...), env between
     kept = None
 
     def __init__(self, cap, fp):
         self.cap, self.fp = cap, fp
         shapes = dict(
-            inp=((L.I_SIZE,), fp),
-            bs=((L.NB, 8), fp),
-            bi=((L.NB, 4), np.int32),
-            bt=((L.NB, 2), fp),
-            pt=((L.NPAIRS,), fp),
-            o_i=((L.NB, 4), np.int32),
-            o_s=((L.S_SIZE,), np.int32),
-            o_f=((L.F_SIZE,), fp),
+            pt=((L.PT_SIZE,), fp),
+            bs=((L.NB, L.BS_SIZE), fp),
+            bi=((L.NB + 1, L.BI_SIZE), np.int32),
         )
-        self.args = []  # (name, address, bytes per shot, shape of a shot's block)
+        self.args = []  # (address, bytes per shot, shape of a shot's block)
         for name in self.NAMES:
             shape, dtype = shapes[name]
             a = np.zeros((cap, *shape), dtype)
             setattr(self, name, a)
-            self.args.append((name, a.ctypes.data, a.nbytes // cap, shape))
+            self.args.append((a.ctypes.data, a.nbytes // cap, shape))
+        self.inp = self.pt[:, L.PT_IN :]
         self.no_trace = (
             np.zeros((1, 1), fp),
             np.zeros((1, 1, L.NB, 8), fp),
@@ -294,7 +290,7 @@ def _launch(serial, buf, n, env, tr_arrays, trace):
     if direct is not None:
         if _ENV_ADDR[0] is not env:
             _ENV_ADDR[:] = [env, env.ctypes.data]
-        args = [(addr, n * row, (n, *shape)) for _, addr, row, shape in buf.args]
+        args = [(addr, n * row, (n, *shape)) for addr, row, shape in buf.args]
         args.insert(1, (_ENV_ADDR[1], env.nbytes, env.shape))
         if tr_arrays is buf.no_trace:
             args += buf.no_trace_args
@@ -313,7 +309,7 @@ def _launch(serial, buf, n, env, tr_arrays, trace):
 def _results(buf, n, trace, m, tr_arrays) -> dict:
     """ShotResults' arrays (copies: the buffers serve the next call) for the first n shots."""
     s = slice(0, n)
-    o_i, o_s, o_f = buf.o_i[s], buf.o_s[s], buf.o_f[s]
+    o_i, o_s, o_f = buf.bi[s, : L.NB, L.BI_OUT :], buf.bi[s, L.NB], buf.pt[s, L.PT_OUT :]
     tr = None
     if trace:
         tr_t, tr_s, tr_e = tr_arrays

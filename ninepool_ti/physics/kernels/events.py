@@ -64,7 +64,6 @@ def side_at(env: ti.template(), q):
 def scan_ball(
     bs: ti.template(),
     bi: ti.template(),
-    bt: ti.template(),
     pt: ti.template(),
     n,
     i,
@@ -76,8 +75,8 @@ def scan_ball(
     R = prm[L.P_R]
     Rc = prm[L.P_CU_DET]  # centre-to-nose-edge distance (horizontal) at a cushion contact
     st = bi[n, i, 0]
-    bt[n, i, 0] = L.INF
-    bt[n, i, 1] = L.INF
+    bs[n, i, L.BS_T] = L.INF
+    bs[n, i, L.BS_ENV] = L.INF
     bi[n, i, 2] = -1
     bi[n, i, 3] = -1
     if st == L.POCKETED:
@@ -87,7 +86,7 @@ def scan_ball(
     else:
         dti = transition_dt(bs, bi, n, i, prm)
         if st != L.STATIONARY:
-            bt[n, i, 0] = t + dti
+            bs[n, i, L.BS_T] = t + dti
         win_i = dti if translating(st) else L.INF
         ri = ti.Vector([bs[n, i, 0], bs[n, i, 1]])
         vi = ti.Vector([bs[n, i, 2], bs[n, i, 3]])
@@ -153,7 +152,7 @@ def scan_ball(
                         use = 1
                         win_j = L.INF
                         if translating(sj):
-                            win_j = bt[n, j, 0] - t
+                            win_j = bs[n, j, L.BS_T] - t
                         T = ti.min(win_i, win_j)
                         aj = accel(bs, bi, n, j, prm)
                         C = ti.Vector([bs[n, j, 0], bs[n, j, 1]]) - ri
@@ -186,4 +185,4 @@ def scan_ball(
                         bi[n, i, 2] = L.ENV_POCKET
                         bi[n, i, 3] = k - L.NB - nj
         if best < L.INF:
-            bt[n, i, 1] = t + best
+            bs[n, i, L.BS_ENV] = t + best

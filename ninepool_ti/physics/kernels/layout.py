@@ -28,13 +28,26 @@ P_SIZE = 24
 # small batch's time (docs/physics.md).
 E_NLIN, E_NJAW, E_TABLE = P_SIZE, P_SIZE + 1, P_SIZE + 2
 N_POCKETS = 6
-# The kernel's input rows ``inp`` [N, I_SIZE]: ball centres (x0, y0, x1, ...), on-table flags
-# (1.0 / 0.0), the action (V0, phi, theta, a, b).
+# A shot's input row (I_*, in ``pt`` below) [I_SIZE]: ball centres (x0, y0, x1, ...), on-table
+# flags (1.0 / 0.0), the action (V0, phi, theta, a, b).
 I_XY, I_ON, I_ACT, I_SIZE = 0, 2 * NB, 3 * NB, 3 * NB + 5
-# Output columns: o_f [N, F_SIZE] f64 (the time each ball dropped, then these two), and the
-# trace count in o_s [N, S_SIZE] i32 (after events, first hit, truncated, ball-ball count).
+# Output columns: F_* [F_SIZE] floats (the time each ball dropped, then these two), and S_*
+# [S_SIZE] i32 (events, first hit, truncated, ball-ball count, then the trace count).
 F_TOTAL, F_FIRST_HIT, F_SIZE = NB, NB + 1, NB + 2
 S_TRACED, S_SIZE = 4, 5
+# What the kernel gets, packed into few arrays (each ndarray argument costs a launch time):
+# bs [N, NB, BS_SIZE] per-ball floats: the state x, y, vx, vy, wx, wy, wz (0-6; 7 unused), then
+#   the cached transition time (BS_T) and environment event time (BS_ENV);
+# bi [N, NB + 1, BI_SIZE] i32: per ball the motion state, rescan flag, environment kind and id
+#   (0-3), then the outputs state, pocket, cushion hits, hits after contact (BI_OUT + 0-3); row
+#   NB holds the shot's counters, the output columns S_* above;
+# pt [N, PT_SIZE] per-shot floats: the pair contact times (0 .. NPAIRS-1), the output columns
+#   F_* (from PT_OUT), then the input row I_* (from PT_IN).
+BS_T, BS_ENV, BS_SIZE = 8, 9, 10
+BI_OUT, BI_SIZE = 4, 8
+PT_OUT = NPAIRS
+PT_IN = NPAIRS + F_SIZE
+PT_SIZE = PT_IN + I_SIZE
 
 # Event kinds (trace and bookkeeping).
 EV_NONE = 0

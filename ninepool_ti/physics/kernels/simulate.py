@@ -22,14 +22,13 @@ def _record(
     tr_t: ti.template(),
     tr_s: ti.template(),
     tr_e: ti.template(),
-    o_s: ti.template(),
     n,
     t,
     kind,
     i,
     j,
 ):
-    k = o_s[n, L.S_TRACED]
+    k = bi[n, L.NB, L.S_TRACED]
     if k < tr_t.shape[1]:
         tr_t[n, k] = t
         tr_e[n, k, 0] = kind
@@ -39,21 +38,18 @@ def _record(
             for c in ti.static(range(7)):
                 tr_s[n, k, b, c] = bs[n, b, c]
             tr_s[n, k, b, 7] = bi[n, b, 0] * 1.0
-    o_s[n, L.S_TRACED] = k + 1
+    bi[n, L.NB, L.S_TRACED] = k + 1
 
 
 @ti.kernel
 def simulate_kernel(
-    inp: ti.types.ndarray(),  # [N, I_SIZE] centres, on-table flags, action (layout.I_*)
+    pt: ti.types.ndarray(),  # [N, PT_SIZE] pair times (work), outputs F_*, input row I_*
     prm: ti.types.ndarray(),  # env: physics parameters, then the table (layout.E_*)
-    bs: ti.types.ndarray(),  # [N, 10, 8] work: x, y, vx, vy, wx, wy, wz, -
-    bi: ti.types.ndarray(),  # [N, 10, 4] i32 work: state, rescan flag, env kind, env id
-    bt: ti.types.ndarray(),  # [N, 10, 2] work: transition time, environment event time
-    pt: ti.types.ndarray(),  # [N, 45] work: pair contact times
-    o_i: ti.types.ndarray(),  # [N, 10, 4] i32 out: state, pocket, cushion hits, hits after contact
-    o_s: ti.types.ndarray(),  # [N, 5] i32 out: events, first ball hit, truncated, ball-ball
-    #                             count, trace events recorded (may exceed M: overflow)
-    o_f: ti.types.ndarray(),  # [N, 12] out: time each ball dropped (or -1), total, first hit
+    bs: ti.types.ndarray(),  # [N, 10, BS_SIZE] work: x, y, vx, vy, wx, wy, wz, -, event times
+    bi: ti.types.ndarray(),  # [N, 11, BI_SIZE] i32 work: state, rescan flag, env kind, env id;
+    #                           out: state, pocket, cushion hits, hits after contact; row 10
+    #                           out: events, first ball hit, truncated, ball-ball count, trace
+    #                           events recorded (may exceed M: overflow)  (layout.py, BS_T...)
     tr_t: ti.types.ndarray(),  # [N, M] trace: event times
     tr_s: ti.types.ndarray(),  # [N, M, 10, 8] trace: ball states after each event
     tr_e: ti.types.ndarray(),  # [N, M, 3] i32 trace: event kind, ball, other
@@ -61,49 +57,49 @@ def simulate_kernel(
     serial: ti.template(),  # run on the calling thread (runtime.serial_launch says when)
 ):
     ti.loop_config(serialize=serial)
-    for n in range(inp.shape[0]):
+    for n in range(pt.shape[0]):
         max_events = ti.cast(prm[L.P_MAX_EVENTS], ti.i32)
         for b in range(L.NB):
-            bs[n, b, 0] = inp[n, L.I_XY + 2 * b]
-            bs[n, b, 1] = inp[n, L.I_XY + 2 * b + 1]
+            bs[n, b, 0] = pt[n, L.PT_IN + L.I_XY + 2 * b]
+            bs[n, b, 1] = pt[n, L.PT_IN + L.I_XY + 2 * b + 1]
             for c in range(2, 8):
                 bs[n, b, c] = 0.0
-            bi[n, b, 0] = L.STATIONARY if inp[n, L.I_ON + b] > 0.5 else L.POCKETED
+            bi[n, b, 0] = L.STATIONARY if pt[n, L.PT_IN + L.I_ON + b] > 0.5 else L.POCKETED
             bi[n, b, 1] = 1
-            o_i[n, b, 1] = -1
-            o_i[n, b, 2] = 0
-            o_i[n, b, 3] = 0
-            o_f[n, b] = -1.0
+            bi[n, b, L.BI_OUT + 1] = -1
+            bi[n, b, L.BI_OUT + 2] = 0
+            bi[n, b, L.BI_OUT + 3] = 0
+            pt[n, L.PT_OUT + b] = -1.0
         for p in range(L.NPAIRS):
             pt[n, p] = L.INF
-        o_s[n, 0] = 0
-        o_s[n, 1] = -1
-        o_s[n, 2] = 0
-        o_s[n, 3] = 0
-        o_f[n, L.F_TOTAL] = 0.0
-        o_f[n, L.F_FIRST_HIT] = -1.0
-        o_s[n, L.S_TRACED] = 0
+        bi[n, L.NB, 0] = 0
+        bi[n, L.NB, 1] = -1
+        bi[n, L.NB, 2] = 0
+        bi[n, L.NB, 3] = 0
+        pt[n, L.PT_OUT + L.F_TOTAL] = 0.0
+        pt[n, L.PT_OUT + L.F_FIRST_HIT] = -1.0
+        bi[n, L.NB, L.S_TRACED] = 0
         t = 0.0
-        if inp[n, L.I_ON] > 0.5:
+        if pt[n, L.PT_IN + L.I_ON] > 0.5:
             strike(
                 bs,
                 n,
-                inp[n, L.I_ACT],
-                inp[n, L.I_ACT + 1],
-                inp[n, L.I_ACT + 2],
-                inp[n, L.I_ACT + 3],
-                inp[n, L.I_ACT + 4],
+                pt[n, L.PT_IN + L.I_ACT],
+                pt[n, L.PT_IN + L.I_ACT + 1],
+                pt[n, L.PT_IN + L.I_ACT + 2],
+                pt[n, L.PT_IN + L.I_ACT + 3],
+                pt[n, L.PT_IN + L.I_ACT + 4],
                 prm,
             )
             classify(bs, bi, n, 0, prm)
         if trace != 0:
-            _record(bs, bi, tr_t, tr_s, tr_e, o_s, n, 0.0, L.EV_STRIKE, 0, -1)
+            _record(bs, bi, tr_t, tr_s, tr_e, n, 0.0, L.EV_STRIKE, 0, -1)
         events = 0
         contact = 0  # the cue ball has touched an object ball
         while True:
             for b in range(L.NB):
                 if bi[n, b, 1] == 1:
-                    scan_ball(bs, bi, bt, pt, n, b, t, prm)
+                    scan_ball(bs, bi, pt, n, b, t, prm)
             for b in range(L.NB):
                 bi[n, b, 1] = 0
             # Earliest cached event.
@@ -111,11 +107,11 @@ def simulate_kernel(
             kind = L.EV_NONE
             ei, ej = -1, -1
             for b in range(L.NB):
-                if bt[n, b, 0] < tmin:
-                    tmin, kind, ei = bt[n, b, 0], L.EV_TRANSITION, b
+                if bs[n, b, L.BS_T] < tmin:
+                    tmin, kind, ei = bs[n, b, L.BS_T], L.EV_TRANSITION, b
             for b in range(L.NB):
-                if bt[n, b, 1] < tmin:
-                    tmin, ei = bt[n, b, 1], b
+                if bs[n, b, L.BS_ENV] < tmin:
+                    tmin, ei = bs[n, b, L.BS_ENV], b
                     kind = L.EV_LINEAR_CUSHION + bi[n, b, 2]
             for a in range(L.NB):
                 for b in range(a + 1, L.NB):
@@ -124,7 +120,7 @@ def simulate_kernel(
                         tmin, kind, ei, ej = tp, L.EV_BALL_BALL, a, b
             if kind == L.EV_NONE or events >= max_events:
                 if kind != L.EV_NONE:
-                    o_s[n, 2] = 1
+                    bi[n, L.NB, 2] = 1
                 break
             tmin = ti.max(tmin, t)
             dt = tmin - t
@@ -149,19 +145,19 @@ def simulate_kernel(
             elif kind == L.EV_BALL_BALL:
                 if ei == 0 and contact == 0:
                     contact = 1
-                    o_s[n, 1] = ej
-                    o_f[n, L.F_FIRST_HIT] = t
+                    bi[n, L.NB, 1] = ej
+                    pt[n, L.PT_OUT + L.F_FIRST_HIT] = t
                 ball_ball(bs, n, ei, ej, prm)
                 classify(bs, bi, n, ei, prm)
                 classify(bs, bi, n, ej, prm)
                 bi[n, ei, 1] = 1
                 bi[n, ej, 1] = 1
-                o_s[n, 3] += 1
+                bi[n, L.NB, 3] += 1
             elif kind == L.EV_POCKET:
                 q = bi[n, ei, 3]
                 bi[n, ei, 0] = L.POCKETED
-                o_i[n, ei, 1] = q
-                o_f[n, ei] = t
+                bi[n, ei, L.BI_OUT + 1] = q
+                pt[n, L.PT_OUT + ei] = t
                 for c in ti.static(range(2, 7)):
                     bs[n, ei, c] = 0.0
                 bi[n, ei, 1] = 1
@@ -185,12 +181,12 @@ def simulate_kernel(
                 cushion(bs, n, ei, nx, ny, rj, prm)
                 classify(bs, bi, n, ei, prm)
                 bi[n, ei, 1] = 1
-                o_i[n, ei, 2] += 1
+                bi[n, ei, L.BI_OUT + 2] += 1
                 if contact == 1:
-                    o_i[n, ei, 3] += 1
+                    bi[n, ei, L.BI_OUT + 3] += 1
             if trace != 0:
-                _record(bs, bi, tr_t, tr_s, tr_e, o_s, n, t, kind, ei, ej)
-        o_s[n, 0] = events
-        o_f[n, L.F_TOTAL] = t
+                _record(bs, bi, tr_t, tr_s, tr_e, n, t, kind, ei, ej)
+        bi[n, L.NB, 0] = events
+        pt[n, L.PT_OUT + L.F_TOTAL] = t
         for b in range(L.NB):
-            o_i[n, b, 0] = bi[n, b, 0]
+            bi[n, b, L.BI_OUT + 0] = bi[n, b, 0]
