@@ -203,8 +203,14 @@ def simulate_shots(
     now = runtime.current()
     fp = np.float64 if now["fp"] == "f64" else np.float32
     m = max(int(trace_len), 1) if trace else 1
-    # The parameters (layout.P_*), then the table (layout.E_*); built once per (table, params).
-    env = table.kernel_env(params.pack, key=("physics", params)).astype(fp, copy=False)
+    # The parameters (layout.P_*), then the table (layout.E_*); built once per (table, params)
+    # and remembered for the last pair (hashing the parameters costs more than the check).
+    last = _LAST_ENV
+    if last[0] is table and last[1] is params and last[2].dtype == fp:
+        env = last[2]
+    else:
+        env = table.kernel_env(params.pack, key=("physics", params)).astype(fp, copy=False)
+        _LAST_ENV[:] = [table, params, env]
     with _LOCK:
         buf = _Buffers.get(max(n, 1), fp)
         inp = buf.inp
@@ -233,6 +239,7 @@ KEEP_MAX_SHOTS = 16384
 _LOCK = threading.Lock()  # one caller at a time uses the kept buffers (Taichi is one-threaded)
 _DIRECT = {}  # serial flag -> runtime.DirectLaunch of that kernel instance (or None: none)
 _ENV_ADDR = [None, 0]  # the last env array and its address
+_LAST_ENV = [None, None, np.zeros(0)]  # the last (table, params) and their env vector
 
 
 class _Buffers:
@@ -249,15 +256,15 @@ class _Buffers:
         shapes = dict(
             pt=((L.PT_SIZE,), fp),
             bs=((L.NB, L.BS_SIZE), fp),
-            bi=((L.NB + 1, L.BI_SIZE), np.int32),
+            bi=((L.BI_ROWS, L.BI_SIZE), np.int32),
         )
         self.args = []  # (address, bytes per shot, shape of a shot's block)
         for name in self.NAMES:
             shape, dtype = shapes[name]
-            a = np.zeros((cap, *shape), dtype)
+            a = _aligned_zeros((cap, *shape), dtype)
             setattr(self, name, a)
             self.args.append((a.ctypes.data, a.nbytes // cap, shape))
-        self.inp = self.pt[:, L.PT_IN :]
+        self.inp = self.pt[:, L.PT_IN : L.PT_IN + L.I_SIZE]
         self.no_trace = (
             np.zeros((1, 1), fp),
             np.zeros((1, 1, L.NB, 8), fp),
@@ -278,6 +285,14 @@ class _Buffers:
 
     def views(self, n):
         return [getattr(self, name)[:n] for name in self.NAMES]
+
+
+def _aligned_zeros(shape, dtype, align=L.CACHE_LINE):
+    """Zeros starting on a cache-line boundary (with layout's padding no two shots share one)."""
+    nbytes = int(np.prod(shape)) * np.dtype(dtype).itemsize
+    raw = np.zeros(nbytes + align, np.uint8)
+    off = -raw.ctypes.data % align
+    return raw[off : off + nbytes].view(dtype).reshape(shape)
 
 
 def _direct_arg(a):

@@ -38,16 +38,22 @@ S_TRACED, S_SIZE = 4, 5
 # What the kernel gets, packed into few arrays (each ndarray argument costs a launch time):
 # bs [N, NB, BS_SIZE] per-ball floats: the state x, y, vx, vy, wx, wy, wz (0-6; 7 unused), then
 #   the cached transition time (BS_T) and environment event time (BS_ENV);
-# bi [N, NB + 1, BI_SIZE] i32: per ball the motion state, rescan flag, environment kind and id
+# bi [N, BI_ROWS, BI_SIZE] i32: per ball the motion state, rescan flag, environment kind and id
 #   (0-3), then the outputs state, pocket, cushion hits, hits after contact (BI_OUT + 0-3); row
 #   NB holds the shot's counters, the output columns S_* above;
 # pt [N, PT_SIZE] per-shot floats: the pair contact times (0 .. NPAIRS-1), the output columns
 #   F_* (from PT_OUT), then the input row I_* (from PT_IN).
-BS_T, BS_ENV, BS_SIZE = 8, 9, 10
-BI_OUT, BI_SIZE = 4, 8
+# Unused columns and rows pad each shot's block to whole 64-byte cache lines (in f64): threads
+# working on neighbouring shots then never write to one line (false sharing).
+BS_T, BS_ENV, BS_SIZE = 8, 9, 12
+BI_OUT, BI_SIZE, BI_ROWS = 4, 8, NB + 2
 PT_OUT = NPAIRS
 PT_IN = NPAIRS + F_SIZE
-PT_SIZE = PT_IN + I_SIZE
+PT_SIZE = 96
+CACHE_LINE = 64
+assert PT_IN + I_SIZE <= PT_SIZE and S_SIZE <= BI_SIZE
+assert (NB * BS_SIZE * 8) % CACHE_LINE == 0 and (PT_SIZE * 8) % CACHE_LINE == 0
+assert (BI_ROWS * BI_SIZE * 4) % CACHE_LINE == 0
 
 # Event kinds (trace and bookkeeping).
 EV_NONE = 0

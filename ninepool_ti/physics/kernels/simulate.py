@@ -46,7 +46,7 @@ def simulate_kernel(
     pt: ti.types.ndarray(),  # [N, PT_SIZE] pair times (work), outputs F_*, input row I_*
     prm: ti.types.ndarray(),  # env: physics parameters, then the table (layout.E_*)
     bs: ti.types.ndarray(),  # [N, 10, BS_SIZE] work: x, y, vx, vy, wx, wy, wz, -, event times
-    bi: ti.types.ndarray(),  # [N, 11, BI_SIZE] i32 work: state, rescan flag, env kind, env id;
+    bi: ti.types.ndarray(),  # [N, 12, BI_SIZE] i32 work: state, rescan flag, env kind, env id;
     #                           out: state, pocket, cushion hits, hits after contact; row 10
     #                           out: events, first ball hit, truncated, ball-ball count, trace
     #                           events recorded (may exceed M: overflow)  (layout.py, BS_T...)
