@@ -22,6 +22,7 @@ from ninepool_ti.physics.noise import get_noise
 from ninepool_ti.physics.params import DEFAULT, PhysicsParams
 from ninepool_ti.physics.table import BALL_IDS, PLACE_MESSAGES, PLACE_OK, Table, make_table
 
+_PAIRS = np.triu_indices(L.NB, 1)  # the 45 ball pairs (i < j)
 OVERLAP_TOL = 1e-9  # m: touching balls (a frozen rack) may overlap by rounding only
 DEFAULT_TRACE_LEN = 1024
 
@@ -106,7 +107,7 @@ def validate(
 ):
     """Raise InputError naming the shot and field for anything that cannot be simulated."""
     n = balls.shape[0]
-    ids = list(range(n)) if ids is None else ids
+    ids = range(n) if ids is None else ids
     R = params.ball.R
     bad = ~np.isfinite(actions)
     if bad.any():
@@ -116,14 +117,11 @@ def validate(
     if not finite.all():
         s, b = np.argwhere(~finite)[0]
         raise InputError("position must be finite", ids[s], f"balls.{BALL_IDS[b]}")
+    v0, theta = actions[:, 0], actions[:, 2]
     checks = [
-        (actions[:, 0] <= 0, "V0", "cue speed must be > 0 m/s"),
-        (actions[:, 0] > V0_MAX, "V0", f"cue speed must be at most {V0_MAX} m/s"),
-        (
-            (actions[:, 2] < 0) | (actions[:, 2] >= THETA_MAX),
-            "theta",
-            f"elevation must lie in [0, {THETA_MAX:g})",
-        ),
+        (v0 <= 0, "V0", "cue speed must be > 0 m/s"),
+        (v0 > V0_MAX, "V0", f"cue speed must be at most {V0_MAX} m/s"),
+        ((theta < 0) | (theta >= THETA_MAX), "theta", f"elevation must lie in [0, {THETA_MAX:g})"),
         (
             actions[:, 3] ** 2 + actions[:, 4] ** 2 > params.miscue_radius**2,
             "a",
@@ -131,10 +129,11 @@ def validate(
         ),
         (~on_table[:, 0], "balls.cue", "the cue ball must be on the table"),
     ]
-    for mask, fld, msg in checks:
-        if mask.any():
-            s = int(np.argmax(mask))
-            raise InputError(msg, ids[s], fld if "." in fld else f"action.{fld}")
+    if np.logical_or.reduce([c[0] for c in checks]).any():  # then find the first in this order
+        for mask, fld, msg in checks:
+            if mask.any():
+                s = int(np.argmax(mask))
+                raise InputError(msg, ids[s], fld if "." in fld else f"action.{fld}")
     # Where a ball can rest (Table.placement): inside the outline, at least the contact
     # distance from every nose and jaw, its centre outside the pocket circles.
     place = np.zeros(on_table.shape, np.int8)
@@ -142,7 +141,7 @@ def validate(
     if place.any():
         s, b = np.argwhere(place != PLACE_OK)[0]
         raise InputError(PLACE_MESSAGES[place[s, b]], ids[s], f"balls.{BALL_IDS[b]}")
-    iu = np.triu_indices(L.NB, 1)
+    iu = _PAIRS
     diff = balls[:, iu[0]] - balls[:, iu[1]]
     d2 = np.einsum("npk,npk->np", diff, diff)
     both = on_table[:, iu[0]] & on_table[:, iu[1]]
