@@ -139,3 +139,17 @@ def test_kept_buffers_give_the_results_of_fresh_ones(monkeypatch, random_batch, 
             assert xa[k].dtype == xb[k].dtype and np.array_equal(xa[k], xb[k]), (n, k)
     assert sum(int(r.n_ball_ball.sum()) for r in kept) > 0
     assert kept[1].trace.length.max() > 1
+
+
+def test_batches_above_the_kept_size_get_buffers_of_their_own(monkeypatch, random_batch):
+    import ninepool_ti.physics.shots as shots
+
+    balls, on, act = random_batch
+    monkeypatch.setattr(shots._Buffers, "kept", None)
+    small = simulate_shots(balls[:40], on[:40], act[:40])
+    kept = shots._Buffers.kept
+    assert kept.cap == 64  # the smallest kept size
+    monkeypatch.setattr(shots, "KEEP_MAX_SHOTS", 64)
+    big = simulate_shots(balls[:100], on[:100], act[:100])
+    assert shots._Buffers.kept is kept  # not grown, not replaced
+    _same(small, big, slice(None), slice(0, 40))
