@@ -12,6 +12,7 @@ same pocket cuts: each point is re-anchored to its corner or side pocket.
 
 from __future__ import annotations
 
+import functools
 import json
 from dataclasses import dataclass
 from importlib import resources
@@ -244,9 +245,18 @@ def _anchor(p, w, l):
 
 
 def make_table(name: str = "9ft") -> Table:
-    """A preset table: "9ft" (pooltool's default, exactly) or "7ft" (same pocket cuts)."""
-    if name not in SIZES:
+    """A preset table: "9ft" (pooltool's default, exactly) or "7ft" (same pocket cuts).
+
+    Made once per process and name (reading the geometry file and tracing the playing area
+    cost about a millisecond, once per call before): the same frozen Table, read-only arrays,
+    every time."""
+    if not isinstance(name, str) or name not in SIZES:
         raise InputError(f"unknown table {name!r}; choose one of {sorted(SIZES)}", field="table")
+    return _preset(name)
+
+
+@functools.lru_cache(maxsize=None)
+def _preset(name: str) -> Table:
     raw = _load_9ft()
     w0, l0 = raw["w"], raw["l"]
     w, l = SIZES[name]
@@ -277,15 +287,20 @@ def make_table(name: str = "9ft") -> Table:
         c = raw["pockets"][k]["center"]
         c = c if name == "9ft" else move(c)
         pockets.append((*c, raw["pockets"][k]["radius"]))
-    return Table(
+    arrays = [np.array(a, dtype=np.float64) for a in (linear, jaws, pockets)]
+    for a in arrays:
+        a.setflags(write=False)
+    table = Table(
         name=name,
         w=w,
         l=l,
-        linear=np.array(linear, dtype=np.float64),
+        linear=arrays[0],
         linear_ids=lin_ids,
-        jaws=np.array(jaws, dtype=np.float64),
+        jaws=arrays[1],
         jaw_ids=jaw_ids,
-        pockets=np.array(pockets, dtype=np.float64),
+        pockets=arrays[2],
         cushion_height=raw["cushion_height"],
         cushion_width=raw["cushion_width"],
     )
+    table._outline_cache()  # traced once here, not on a first use in a hot loop
+    return table

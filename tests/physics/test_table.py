@@ -61,7 +61,14 @@ def test_kernel_env_is_the_head_then_the_table_built_once_per_key():
     a = t.kernel_env(DEFAULT.pack, key=("physics", DEFAULT))
     b = t.kernel_env(other.pack, key=("physics", other))
     assert a[:24].tolist() == DEFAULT.pack().tolist() and b[:24].tolist() == other.pack().tolist()
-    assert make_table("7ft").kernel_env((1.0, 2.0)) is not env  # per table object
+    # The preset is made once per process, with read-only arrays; another Table object has
+    # a cache of its own.
+    assert make_table("7ft") is t and not t.linear.flags.writeable
+    import dataclasses
+
+    other_table = dataclasses.replace(t, linear=t.linear.copy())
+    assert other_table.kernel_env((1.0, 2.0)) is not env
+    np.testing.assert_array_equal(other_table.kernel_env((1.0, 2.0)), env)
 
 
 def test_kernel_env_needs_a_key_for_a_callable_head():
