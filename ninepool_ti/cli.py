@@ -429,7 +429,10 @@ def _commands() -> dict:
     return out
 
 
-def build_parser() -> argparse.ArgumentParser:
+def build_parser(load_plugins: bool = True) -> argparse.ArgumentParser:
+    """The ``ninepool`` parser. ``load_plugins=False`` names the other packages' commands
+    without importing them (``main`` does so when a command of this package is asked for:
+    ``learn``'s ``train`` would import torch, 1.5 s, before every ``simulate``)."""
     p = Parser(
         prog="ninepool",
         description="ninepool: a batched pool simulator and an agent that learns nine-ball.",
@@ -439,6 +442,9 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--version", action="version", version=f"ninepool {__version__}")
     sub = p.add_subparsers(dest="command", metavar="COMMAND")
     for name, add in _commands().items():
+        if not callable(add) and not load_plugins:
+            sub.add_parser(name, help=f"(run 'ninepool {name} --help')")
+            continue
         if not callable(add):  # an entry point: import its package now
             try:
                 add = add.load()
@@ -486,9 +492,11 @@ def _positive(s):
 
 
 def main(argv=None) -> int:
-    parser = build_parser()
+    argv = list(sys.argv[1:] if argv is None else argv)
+    first = next((a for a in argv if not a.startswith("-")), None)
+    parser = build_parser(load_plugins=first not in BUILTIN)
     args = parser.parse_args(argv)
-    args.argv = list(sys.argv[1:] if argv is None else argv)
+    args.argv = argv
     if not getattr(args, "func", None):
         parser.print_help()
         return 2

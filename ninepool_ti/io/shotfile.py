@@ -73,6 +73,12 @@ class ShotBatch:
         )
 
 
+_NUMBER_TYPES = (int, float)  # exact types: bool (an int subclass) is refused
+_BALL_INDEX = {b: i for i, b in enumerate(BALL_IDS)}
+_SHOT_KEYS = frozenset(SHOT_FIELDS)
+_ACTION_KEYS = frozenset(action.FIELDS) | {"cue_ball_id"}
+
+
 def _number(v, sid, fld):
     if isinstance(v, bool) or not isinstance(v, (int, float)):
         raise InputError(f"must be a number, got {brief(v)}", sid, fld)
@@ -150,6 +156,11 @@ def parse_shots(doc, table_override=None) -> ShotBatch:
     ids = []
     ctxs = []
     seen = set()
+    # Numbers of the right type are gathered as they come and checked for size all at once at
+    # the end (a Python check per value was most of the time on 50,000 shots); where that
+    # check fails, the first failing value is named as _number names it.
+    b_at, b_xy, a_at, a_val, where = [], [], [], [], []
+    no_context = _context(None, None)
     for k, s in enumerate(shots):
         if not isinstance(s, dict):
             raise InputError(f"each shot must be an object, got {brief(s)}", f"#{k}")
@@ -165,26 +176,32 @@ def parse_shots(doc, table_override=None) -> ShotBatch:
             raise InputError("duplicate shot id", sid, "id")
         seen.add(sid)
         ids.append(sid)
-        bad = set(s) - set(SHOT_FIELDS)
+        bad = s.keys() - _SHOT_KEYS
         if bad:
             raise InputError(f"unknown key(s) {names(bad)}", sid)
         bd = s.get("balls")
         if not isinstance(bd, dict):
             raise InputError("must be an object mapping ball ids to [x, y]", sid, "balls")
         for b, xy in bd.items():
-            if b not in BALL_IDS:
+            i = _BALL_INDEX.get(b)
+            if i is None:
                 raise InputError("unknown ball id (use cue, 1..9)", sid, f"balls.{b}")
             if not isinstance(xy, (list, tuple)) or len(xy) != 2:
                 raise InputError(f"must be [x, y] in metres, got {brief(xy)}", sid, f"balls.{b}")
-            i = BALL_IDS.index(b)
-            balls[k, i] = [_number(v, sid, f"balls.{b}") for v in xy]
+            x, y = xy
+            if type(x) not in _NUMBER_TYPES or type(y) not in _NUMBER_TYPES:
+                for v in xy:
+                    _number(v, sid, f"balls.{b}")
+            b_at.append(10 * k + i)
+            b_xy.append(xy)
+            where.append((sid, f"balls.{b}"))
             on[k, i] = True
         if "cue" not in bd:
             raise InputError("the cue ball must be listed", sid, "balls.cue")
         act = s.get("action")
         if not isinstance(act, dict):
             raise InputError("must be an object with V0 and phi", sid, "action")
-        bad = set(act) - set(action.FIELDS) - {"cue_ball_id"}
+        bad = act.keys() - _ACTION_KEYS
         if bad:
             raise InputError(f"unknown key(s) {names(bad)}", sid, "action")
         for j, f in enumerate(action.FIELDS):
@@ -192,9 +209,51 @@ def parse_shots(doc, table_override=None) -> ShotBatch:
                 if f in action.REQUIRED:
                     raise InputError("is required", sid, f"action.{f}")
                 continue
-            actions[k, j] = _number(act[f], sid, f"action.{f}")
-        ctxs.append(_context(s.get("context"), sid))
+            v = act[f]
+            if type(v) not in _NUMBER_TYPES:
+                _number(v, sid, f"action.{f}")
+            a_at.append(5 * k + j)
+            a_val.append(v)
+        c = s.get("context")
+        ctxs.append(no_context if c is None else _context(c, sid))
+    _numbers_in_range(balls.reshape(-1, 2), b_at, b_xy, where, shots, "balls")
+    _numbers_in_range(actions.reshape(-1), a_at, a_val, None, shots, "action")
     return ShotBatch(table, ids, balls, on, actions, shots, noise, seed, ctxs)
+
+
+def _numbers_in_range(out, at, values, where, shots, kind) -> None:
+    """Write ``values`` (ints and floats) at rows ``at`` of ``out``, refusing (as ``_number``
+    does, naming the first) any beyond +-NUMBER_MAX or not finite."""
+    if not at:
+        return
+    try:
+        arr = np.array(values, dtype=np.float64)
+    except OverflowError:  # an integer beyond any double (parse_shots called from Python)
+        arr = np.array([_finite_or_inf(v) for v in values], dtype=np.float64)
+    ok = np.abs(arr) <= NUMBER_MAX  # NaN fails too
+    if arr.ndim > 1:
+        ok = ok.all(1)
+    if not ok.all():
+        r = int(np.argmin(ok))
+        if kind == "balls":
+            sid, fld = where[r]
+            for v in values[r]:
+                _number(v, sid, fld)
+        else:
+            k, j = divmod(at[r], 5)
+            sid = str(shots[k].get("id", f"#{k}"))
+            _number(values[r], sid, f"action.{action.FIELDS[j]}")
+    out[np.asarray(at)] = arr
+
+
+def _finite_or_inf(v):
+    """float(v), or inf where v is an integer too large for a double (entries or pairs)."""
+    if isinstance(v, (list, tuple)):
+        return [_finite_or_inf(x) for x in v]
+    try:
+        return float(v)
+    except OverflowError:
+        return float("inf")
 
 
 def _int(text: str):

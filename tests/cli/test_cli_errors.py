@@ -7,6 +7,7 @@ import math
 import os
 import signal
 
+import numpy as np
 import pytest
 
 from ninepool_ti import cli
@@ -437,3 +438,54 @@ def test_the_python_reader_refuses_odd_values_with_input_errors():
     ):
         with pytest.raises(InputError):
             parse_shots(doc)
+
+
+def test_numbers_are_checked_together_but_the_first_bad_one_is_named():
+    # The sizes of all numbers are checked at once after the file is read; the message still
+    # names the first failing value (shot, ball or action field), and good files read exactly.
+    good = {"cue": [0.5, 0.5], "3": [0.9, 1.8]}
+    shots = [
+        {"id": f"s{k}", "balls": dict(good), "action": {"V0": 2, "phi": 90.0 + k}} for k in range(4)
+    ]
+    batch = parse_shots({"shots": shots})
+    np.testing.assert_array_equal(batch.balls[:, 3], [[0.9, 1.8]] * 4)
+    np.testing.assert_array_equal(batch.actions[:, :2], [[2.0, 90.0 + k] for k in range(4)])
+    assert batch.on_table[:, [0, 3]].all() and batch.on_table.sum() == 8
+    for fld, value, says in (
+        ("balls.3", [0.9, 1e7], "shot 's2', field 'balls.3': must be a finite number"),
+        ("balls.cue", [float("nan"), 0.5], "shot 's2', field 'balls.cue': must be a finite"),
+        ("action.phi", 10**400, "shot 's2', field 'action.phi': must be a finite number"),
+        ("action.V0", float("inf"), "shot 's2', field 'action.V0': must be a finite number"),
+    ):
+        bad = [dict(s, balls=dict(s["balls"]), action=dict(s["action"])) for s in shots]
+        for s in bad[2:]:  # shots s2 and s3: the first is named
+            part, key = fld.split(".")
+            s[part][key] = value
+        with pytest.raises(InputError) as e:
+            parse_shots({"shots": bad})
+        assert says in str(e.value), str(e.value)
+
+
+def test_a_command_of_this_package_does_not_import_the_learner(tmp_path):
+    # The other packages' commands (learn's train) are named in the usage but imported only
+    # when asked for: simulate must not pay torch's import (1.5 s) before its first shot.
+    import subprocess
+    import sys
+
+    src = tmp_path / "s.json"
+    src.write_text(json.dumps(_doc()))
+    argv = ["simulate", "--input", str(src), "--output", str(tmp_path / "o.json")]
+    code = (
+        "import sys; from ninepool_ti.cli import main; "
+        f"rc = main({argv!r}); print(rc, 'torch' in sys.modules)"
+    )
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True)
+    assert out.stdout.split()[-2:] == ["0", "False"], out.stdout + out.stderr
+    usage = subprocess.run(
+        [sys.executable, "-m", "ninepool_ti", "simulate", "--help"], capture_output=True, text=True
+    )
+    assert usage.returncode == 0 and "--input" in usage.stdout
+    full = subprocess.run(
+        [sys.executable, "-m", "ninepool_ti", "--help"], capture_output=True, text=True
+    )
+    assert "train" in full.stdout
