@@ -159,7 +159,7 @@ def parse_shots(doc, table_override=None) -> ShotBatch:
     # Numbers of the right type are gathered as they come and checked for size all at once at
     # the end (a Python check per value was most of the time on 50,000 shots); where that
     # check fails, the first failing value is named as _number names it.
-    b_at, b_xy, a_at, a_val, where = [], [], [], [], []
+    b_at, b_xy, a_at, a_val = [], [], [], []
     no_context = _context(None, None)
     for k, s in enumerate(shots):
         if not isinstance(s, dict):
@@ -194,7 +194,6 @@ def parse_shots(doc, table_override=None) -> ShotBatch:
                     _number(v, sid, f"balls.{b}")
             b_at.append(10 * k + i)
             b_xy.append(xy)
-            where.append((sid, f"balls.{b}"))
             on[k, i] = True
         if "cue" not in bd:
             raise InputError("the cue ball must be listed", sid, "balls.cue")
@@ -216,14 +215,19 @@ def parse_shots(doc, table_override=None) -> ShotBatch:
             a_val.append(v)
         c = s.get("context")
         ctxs.append(no_context if c is None else _context(c, sid))
-    _numbers_in_range(balls.reshape(-1, 2), b_at, b_xy, where, shots, "balls")
-    _numbers_in_range(actions.reshape(-1), a_at, a_val, None, shots, "action")
+    _numbers_in_range(
+        balls.reshape(-1, 2), b_at, b_xy, lambda r: (ids[r // 10], f"balls.{BALL_IDS[r % 10]}")
+    )
+    _numbers_in_range(
+        actions.reshape(-1), a_at, a_val, lambda r: (ids[r // 5], f"action.{action.FIELDS[r % 5]}")
+    )
     return ShotBatch(table, ids, balls, on, actions, shots, noise, seed, ctxs)
 
 
-def _numbers_in_range(out, at, values, where, shots, kind) -> None:
-    """Write ``values`` (ints and floats) at rows ``at`` of ``out``, refusing (as ``_number``
-    does, naming the first) any beyond +-NUMBER_MAX or not finite."""
+def _numbers_in_range(out, at, values, field_of) -> None:
+    """Write ``values`` (ints and floats, or pairs of them) at rows ``at`` of ``out``,
+    refusing as ``_number`` does, and naming the first (``field_of(at[r])`` -> (shot id,
+    field)), any beyond +-NUMBER_MAX or not finite."""
     if not at:
         return
     try:
@@ -235,14 +239,9 @@ def _numbers_in_range(out, at, values, where, shots, kind) -> None:
         ok = ok.all(1)
     if not ok.all():
         r = int(np.argmin(ok))
-        if kind == "balls":
-            sid, fld = where[r]
-            for v in values[r]:
-                _number(v, sid, fld)
-        else:
-            k, j = divmod(at[r], 5)
-            sid = str(shots[k].get("id", f"#{k}"))
-            _number(values[r], sid, f"action.{action.FIELDS[j]}")
+        sid, fld = field_of(at[r])
+        for v in values[r] if isinstance(values[r], (list, tuple)) else [values[r]]:
+            _number(v, sid, fld)
     out[np.asarray(at)] = arr
 
 
