@@ -40,14 +40,21 @@ class NetEvaluator:
         qp = torch.from_numpy(prior_q(flat, self.net.cfg.q_prior_sigma_deg)).to(self.device)
         sp = torch.from_numpy(planes).to(self.device)
         pp = torch.from_numpy(paths).to(self.device)
-        rows = torch.from_numpy(rows).to(self.device)
+        rows_t = torch.from_numpy(rows).to(self.device)
         self.net.eval()
         qs, pis = [], []
-        for a in range(0, len(flat), self.max_batch):
-            chunk = slice(a, a + self.max_batch)
-            h = self.net.trunk_pairs(sp, pp[chunk], rows[chunk], P_PATH)
-            qs.append(self.net.q_from(h, qp[chunk]).float().cpu().numpy())
-            pis.append(self.net.pi_from(h, dm[chunk]).float().cpu().numpy())
+        # Chunks of whole states (pairs come state by state), about max_batch pairs each, so
+        # each state's planes are convolved once.
+        ends = np.cumsum(np.bincount(rows, minlength=len(planes)))
+        s0 = 0
+        while s0 < len(planes):
+            p0 = int(ends[s0 - 1]) if s0 else 0
+            s1 = max(int(np.searchsorted(ends, p0 + self.max_batch, side="right")), s0 + 1)
+            p1 = int(ends[s1 - 1])
+            h = self.net.trunk_pairs(sp[s0:s1], pp[p0:p1], rows_t[p0:p1] - s0, P_PATH)
+            qs.append(self.net.q_from(h, qp[p0:p1]).float().cpu().numpy())
+            pis.append(self.net.pi_from(h, dm[p0:p1]).float().cpu().numpy())
+            s0 = s1
         self.images += len(flat)
         return np.concatenate(qs).astype(np.float64), np.concatenate(pis).astype(np.float64), idx
 

@@ -29,7 +29,7 @@ def states_and_macros(n=3, seed=0):
 def test_q_and_policy_are_the_nets_outputs_on_the_stacked_planes():
     torch.manual_seed(1)
     net = build_net(SMALL, q_residual=True, policy_residual=True, head_init_scale=1.0)
-    ev = NetEvaluator(net, TABLE, max_batch=4)  # chunks smaller than one state's pairs
+    ev = NetEvaluator(net, TABLE, max_batch=4)  # chunks of one state, or of several
     balls, on, ms = states_and_macros()
     ms[2] = []
     states = [GameState(balls[i], on[i]) for i in range(3)]
@@ -45,6 +45,9 @@ def test_q_and_policy_are_the_nets_outputs_on_the_stacked_planes():
     assert [len(v) for v in q] == [len(o) for o in ms] and len(q[2]) == 0
     np.testing.assert_allclose(np.concatenate(q), want_q.numpy(), atol=2e-5)
     assert np.abs(np.concatenate(q)).max() > 1e-3  # not a net that says 0 everywhere
+    for chunk in (1, 7, 256):  # one state a chunk, several, all at once
+        again = NetEvaluator(net, TABLE, max_batch=chunk).q(states, ms)
+        np.testing.assert_allclose(np.concatenate(again), want_q.numpy(), atol=2e-5)
     pi = ev.policy(states[0], ms[0])
     np.testing.assert_allclose(pi, want_pi.numpy()[si == 0], atol=2e-5)
     assert ev.images == len(flat) + len(ms[0])
