@@ -331,9 +331,9 @@ def loop(cfg: C.TrainConfig, iteration: int, step, progress: bool, on_iteration,
                 on_iteration(ctx, row)
             if bar is not None:
                 bar.n = iteration
-                bar.set_postfix(
-                    games=row["games"],
-                    tuples=row["tuples"],
+                bar.set_postfix(  # counts as text: tqdm writes 10000 as "1e+4"
+                    games=str(row["games"]),
+                    tuples=str(row["tuples"]),
                     loss=f"{row.get('losses/loss_total', float('nan')):.3f}",
                     run_out=f"{run_outs / max(games, 1):.2f}",
                     gph=f"{row['charts/games_per_hour']:.0f}",
