@@ -237,6 +237,18 @@ def test_a_hundred_thousand_masse_shots_near_cushions_end_on_the_cloth(geometry)
     assert_all_rest_on_the_cloth(res, params)
 
 
+def test_level_and_low_cue_shots_near_cushions_end_on_the_cloth():
+    # The same layouts with a level or slightly raised cue, any speed, any tip offset: the
+    # fuzzer met two such shots in 1.2 million that ended inside a cushion (this sample is not
+    # known to hold one; it guards the level cue the way the massé family guards the raised).
+    for theta, v0 in (((0.0, 0.0), (0.5, 10.0)), ((0.0, 30.0), (1.0, 10.0))):
+        balls, on, act = masse_near_cushions(
+            25_000, np.random.default_rng(7), TABLE, DEFAULT.cushion_clearance, theta, v0
+        )
+        assert (act[:, 2] <= theta[1]).all()
+        assert_all_rest_on_the_cloth(simulate_shots(balls, on, act), DEFAULT)
+
+
 @pytest.mark.parametrize("geometry", ["pooltool", "exact"])
 def test_no_traced_masse_shot_passes_into_a_cushion(geometry):
     # Before the fix 9 of these 400 went more than 1e-6 m into a cushion (with either geometry).
