@@ -227,10 +227,16 @@ def simulate_shots(
         else:
             tr_arrays = buf.no_trace
         if n > 0:
-            _launch(runtime.serial_launch(n, now), buf, n, env, tr_arrays, int(trace))
+            serial = runtime.serial_launch(n, now, SERIAL_MAX_SHOTS)
+            _launch(serial, buf, n, env, tr_arrays, int(trace))
         out = _results(buf, n, trace, m, tr_arrays)
     return ShotResults(**out, actions=actions, table=table, params=params)
 
+
+# Batches up to this many shots run serialised on the calling thread (CPU): on this project's
+# 2-core machine the second thread gained nothing below a few hundred shots, and a serial
+# launch runs 4 to 16 shots 1.2-1.4x faster (docs/physics.md, "Small batches").
+SERIAL_MAX_SHOTS = 32
 
 # Batches up to this many shots reuse the buffers below; larger ones (where a launch's fixed
 # cost is negligible) get arrays of their own, freed after the call.

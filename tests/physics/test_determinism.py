@@ -91,10 +91,12 @@ def test_simulate_shots_launches_the_instance_serial_launch_picks(monkeypatch, r
 
     monkeypatch.setattr(shots, "_launch", spy)
     balls, on, act = random_batch
-    for n in (1, 2, 64):
+    sizes = (1, 2, shots.SERIAL_MAX_SHOTS, shots.SERIAL_MAX_SHOTS + 1, 64)
+    for n in sizes:
         simulate_shots(balls[:n], on[:n], act[:n])
-    assert seen == [serial_launch(n, runtime.current()) for n in (1, 2, 64)]
-    assert seen[0] is True
+    want = [serial_launch(n, runtime.current(), shots.SERIAL_MAX_SHOTS) for n in sizes]
+    assert seen == want
+    assert seen[:3] == [True] * 3
 
 
 def _all_arrays(r):
