@@ -17,7 +17,7 @@ from learn.learner import read_checkpoint
 from learn.net_evaluator import NetEvaluator
 from learn.nets import build_net
 from ninepool_ti import ConfigError
-from ninepool_ti.agents import PlannerAgent, for_noise
+from ninepool_ti.agents import MCTSAgent, PlannerAgent, for_noise
 from search import SearchConfig
 
 
@@ -44,20 +44,6 @@ def load_player(checkpoint: str, device: str = "cpu"):
     return net, cfg
 
 
-#: The ``mcts`` player's search budget (``ninepool_ti.agents.MCTSAgent``'s defaults): a
-#: player loaded from a checkpoint or weights file plays with it unless ``budget="checkpoint"``.
-MCTS_BUDGET = {
-    "search": {
-        "batch_size": 64,
-        "max_steps": 200,
-        "max_trials": None,
-        "mean_first": True,
-        "robust_candidates": 8,
-    },
-    "max_macros": 8,
-}
-
-
 class RLAgent(PlannerAgent):
     """``checkpoint``: a training checkpoint or weights file (default: the weights that ship
     with the package, ``learn.weights.DEFAULT``); or pass ``net`` and ``search`` directly.
@@ -65,7 +51,7 @@ class RLAgent(PlannerAgent):
     Under execution noise the search re-ranks its best candidates by noisy replays
     (``ninepool_ti.agents.planner.for_noise``), as ``mcts`` does. ``budget``: the search
     settings of a player loaded from a file: ``"mcts"`` (the default there) the ``mcts``
-    player's (``MCTSAgent``'s batch, MAXSTEPS, no trial cap, 8 macros, sweeps), so the two
+    player's (``MCTSAgent``'s search config, Omega(s) size and sweeps), so the two
     differ only in their Q and pi; ``"checkpoint"`` the ones it was trained with (a smaller
     search in ``cpu.yaml``). Given ``net`` and ``search`` (self-play, the training run's own
     evaluation) the player searches with ``search``. ``batch_size``, ``max_steps``,
@@ -119,10 +105,10 @@ class RLAgent(PlannerAgent):
             max_macros = max_macros or cfg.selfplay.max_macros
             sweep = cfg.selfplay.sweep
         search = search or SearchConfig(batch_size=16)
-        if budget == "mcts":
-            search = dataclasses.replace(search, **MCTS_BUDGET["search"])
-            max_macros = asked_macros or MCTS_BUDGET["max_macros"]
-            sweep = True
+        if budget == "mcts":  # the mcts player's own settings, read from it
+            mcts = MCTSAgent(noise=noise)
+            search, sweep = mcts.config, mcts.sweep
+            max_macros = asked_macros or mcts.max_macros
         change = {"batch_size": batch_size, "max_steps": max_steps, "robust": robust}
         search = dataclasses.replace(search, **{k: v for k, v in change.items() if v})
         if max_trials:

@@ -6,7 +6,6 @@ Conventions (the same as pooltool's): SI units; a shot is (V0, phi, theta, a, b)
 
 from __future__ import annotations
 
-import functools
 import threading
 from dataclasses import dataclass, field
 from typing import Optional
@@ -88,13 +87,6 @@ class Trace:
     events: np.ndarray  # [N, M, 3] i32 event kind, ball, other ball / -1 (kernels/layout.py)
     length: np.ndarray  # [N] i32 events recorded (capped at M; see ``overflow``)
     overflow: np.ndarray  # [N] bool more events than M happened
-
-
-@functools.lru_cache(maxsize=1)
-def _default_table() -> Table:
-    # One 9-ft table for calls that pass none: make_table reads a file and the table's kernel
-    # vector and playing area are computed once per Table object (about 1 ms).
-    return make_table("9ft")
 
 
 def validate(
@@ -181,7 +173,7 @@ def simulate_shots(
     Results of a shot do not depend on N, the thread count or run order.
     """
     params = params or DEFAULT
-    table = table or _default_table()
+    table = table or make_table("9ft")  # made once per process
     balls = np.asarray(balls, dtype=np.float64)
     actions = np.ascontiguousarray(actions, dtype=np.float64)
     on_table = np.asarray(on_table, dtype=bool)
