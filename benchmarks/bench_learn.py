@@ -37,11 +37,12 @@ def main():
 
     from learn import config as C
     from learn.learner import Learner
+    from learn.net_evaluator import NetEvaluator
     from learn.nets import build_net
     from learn.replay_buffer import Batch
     from learn.train import train
     from ninepool_ti import make_table
-    from ninepool_ti.game import macros_batch, random_layouts
+    from ninepool_ti.game import GameState, macros_batch, random_layouts
     from ninepool_ti.game.features import features
 
     table = make_table("9ft")
@@ -91,9 +92,6 @@ def main():
         batch = Batch(stack_transitions(ts))
         row["adam_steps_per_s"] = 1.0 / _time(lambda lr=learner, bt=batch: lr.step(bt), 2.0)
         # What the search asks: Q and pi of 6 macros for each of 64 states in one call.
-        from learn.net_evaluator import NetEvaluator
-        from ninepool_ti.game import GameState
-
         ev = NetEvaluator(build_net(cfg.net), table)
         states = [GameState(balls[i], on[i]) for i in range(64)]
         six = [o[:6] for o in om]
