@@ -7,8 +7,10 @@ Environment: ``NINEPOOL_ARCH=cpu|cuda`` overrides the backend, ``NINEPOOL_FP=f32
 single precision for the whole process (benchmarks only), ``NINEPOOL_THREADS`` caps CPU
 threads and ``NINEPOOL_TI_CACHE`` moves the kernel cache.
 
-Taichi compiles a kernel on its first launch in a process: about 25 s for the physics on a
-cold offline cache, well under a second from the cache. Launches go through ``first_launch``,
+Taichi compiles a kernel on its first launch in a process: a few seconds for the physics on a
+cold offline cache (Taichi's own IR passes are off on the CPU, ``init``), about a second from
+the cache, most of it Taichi's Python front end re-reading the kernel's source
+(``_lighten_frontend``). Launches go through ``first_launch``,
 which says so on stderr before a compilation and counts the seconds of first launches
 (``compile_seconds``), so that timings can leave them out. Later launches of a hot kernel can
 go through ``DirectLaunch``, which skips Taichi's per-call argument handling.
@@ -38,10 +40,52 @@ from ninepool_ti.physics.kernels import layout  # noqa: E402
 
 _STATE = {"arch": None, "fp": None, "threads": None}
 
-COMPILE_NOTICE = "ninepool: compiling the Taichi kernels on first use (about 25 s, then cached)"
+COMPILE_NOTICE = "ninepool: compiling the Taichi kernels on first use (a few seconds, then cached)"
 _LAUNCHED = set()  # kernel variants launched in this process
 _FIRST = {"s": 0.0, "noticed": False}
 _SOURCES = {}  # folder -> hash of its .py files
+
+
+def _lighten_frontend() -> bool:
+    """Make Taichi 1.7's Python front end cheaper; it runs on every first launch in a process,
+    offline cache or not. Two changes, each skipped where this Taichi lacks what it replaces:
+    - the position Taichi attaches to each AST node (for its compile-error messages) is
+      ``File "…", line N, in func`` without the wrapped source excerpt and caret lines, which
+      cost ~0.4 s a launch of the physics kernel (one ``TextWrapper`` per name referenced);
+    - each ``ti.func``'s source lines are read once per process, not at every call site (the
+      physics kernel inlines ~290 calls; ``inspect`` re-tokenises the file for each).
+    ``NINEPOOL_TI_FULL_ERRORS=1`` keeps Taichi's own messages. True when both applied."""
+    if os.environ.get("NINEPOOL_TI_FULL_ERRORS") == "1":
+        return False
+    try:
+        from taichi.lang import kernel_impl
+        from taichi.lang.ast import ast_transformer_utils as atu
+
+        ctx_cls = atu.ASTTransformerContext
+        get_lines = kernel_impl.getsourcelines
+        ctx_cls.get_pos_info  # noqa: B018 (present in this Taichi)
+    except (ImportError, AttributeError):
+        return False
+    if getattr(get_lines, "_ninepool", False):
+        return True
+
+    def get_pos_info(self, node):
+        line = node.lineno + self.lineno_offset
+        return f'File "{self.file}", line {line}, in {self.func.func.__name__}:\n'
+
+    cache = {}
+
+    def getsourcelines(obj):
+        key = id(obj)
+        if key not in cache or cache[key][0] is not obj:
+            cache[key] = (obj, get_lines(obj))
+        lines, start = cache[key][1]
+        return list(lines), start
+
+    getsourcelines._ninepool = True
+    ctx_cls.get_pos_info = get_pos_info
+    kernel_impl.getsourcelines = getsourcelines
+    return True
 
 
 def init(arch: str | None = None, fp: str | None = None, threads: int | None = None) -> str:
@@ -87,13 +131,21 @@ def init(arch: str | None = None, fp: str | None = None, threads: int | None = N
         else:
             # Asking for cuda falls back to the CPU where there is no GPU.
             ti.init(arch=ti.cuda, **kwargs)
-    got = ti.lang.impl.current_cfg().arch
+    cfg = ti.lang.impl.current_cfg()
+    got = cfg.arch
     name = "cuda" if got == ti.cuda else "cpu"
+    if name == "cpu":
+        # Taichi's own IR optimisation passes take ~85% of a cold compile of the event-loop
+        # kernel on the CPU (2.6 s against 16.6 s here); LLVM still optimises the code, the
+        # kernels run as fast, and every result is bit-identical (docs/physics.md, "Compile
+        # time"). Left on for CUDA, where it is not measured.
+        cfg.advanced_optimization = False
     if want == "cuda" and name != "cuda":
         # The user insisted on CUDA; say so rather than run silently on the CPU.
         warnings.warn(
             "NINEPOOL_ARCH=cuda requested but no CUDA device: running on the CPU", stacklevel=2
         )
+    _lighten_frontend()
     layout.set_precision(want_fp)
     _STATE["arch"] = name
     _STATE["fp"] = want_fp
@@ -109,6 +161,29 @@ def serial_launch(n: int, now: dict, max_serial: int = 1) -> bool:
     it (figures in docs/search.md). The serial variant is a second compiled instance of the same
     kernel body, so results do not depend on which ran (tests/physics/test_determinism.py)."""
     return now["arch"] == "cpu" and (n <= max_serial or now["threads"] == 1)
+
+
+TASK_ITEMS = 512  # iterations per task of Taichi 1.7's CPU range-for over a runtime bound
+
+
+def task_stride(n: int, now: dict) -> int:
+    """How many loop iterations a kernel's outer ``for`` gives each of its ``n`` items (shots,
+    states), only the first doing work, so that Taichi's CPU thread pool shares small batches.
+
+    Taichi 1.7 splits a CPU range-for whose bound is only known at launch (an ndarray's shape)
+    into tasks of ``TASK_ITEMS`` iterations, whatever ``ti.loop_config(block_dim=…)`` or
+    ``ti.init(default_cpu_block_dim=…)`` say: a batch of up to 512 shots ran on one thread
+    (docs/physics.md, "Small batches"). With a stride of s, a task holds 512 / s items: the
+    stride is chosen (a power of two) for about 32 tasks per thread, one item a task at most.
+    1 on CUDA (idle GPU threads would waste the device) and for serial launches."""
+    if now["arch"] != "cpu" or n <= 0:
+        return 1
+    per_task = max(1, n // (32 * max(1, now["threads"] or 1)))
+    stride = TASK_ITEMS
+    while stride > 1 and per_task >= 2:
+        stride //= 2
+        per_task //= 2
+    return stride
 
 
 def current() -> dict:

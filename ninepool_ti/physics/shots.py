@@ -220,15 +220,16 @@ def simulate_shots(
             tr_arrays = buf.no_trace
         if n > 0:
             serial = runtime.serial_launch(n, now, SERIAL_MAX_SHOTS)
-            _launch(serial, buf, n, env, tr_arrays, int(trace))
+            stride = 1 if serial else runtime.task_stride(n, now)
+            _launch(serial, buf, n, env, tr_arrays, int(trace), stride)
         out = _results(buf, n, trace, m, tr_arrays)
     return ShotResults(**out, actions=actions, table=table, params=params)
 
 
 # Batches up to this many shots run serialised on the calling thread (CPU): on this project's
-# 2-core machine the second thread gained nothing below a few hundred shots, and a serial
-# launch runs 4 to 16 shots 1.2-1.4x faster (docs/physics.md, "Small batches").
-SERIAL_MAX_SHOTS = 32
+# 2-core machine a serial launch runs 2 to 8 shots 1.1-1.6x faster than a parallel one, which
+# wins from 16 shots (1.1x) and 32 (1.5x) (docs/physics.md, "Small batches").
+SERIAL_MAX_SHOTS = 12
 
 # Batches up to this many shots reuse the buffers below; larger ones (where a launch's fixed
 # cost is negligible) get arrays of their own, freed after the call.
@@ -296,7 +297,7 @@ def _direct_arg(a):
     return (a.ctypes.data, a.nbytes, a.shape)
 
 
-def _launch(serial, buf, n, env, tr_arrays, trace):
+def _launch(serial, buf, n, env, tr_arrays, trace, stride=1):
     """One launch of the kernel instance ``serial`` over the first n rows of ``buf``."""
     direct = _DIRECT.get(serial)
     if direct is not None:
@@ -308,10 +309,10 @@ def _launch(serial, buf, n, env, tr_arrays, trace):
             args += buf.no_trace_args
         else:
             args += [_direct_arg(a) for a in tr_arrays]
-        direct(args, (trace,))
+        direct(args, (trace, stride))
         return
     views = buf.views(n)
-    args = (views[0], env, *views[1:], *tr_arrays, trace, serial)
+    args = (views[0], env, *views[1:], *tr_arrays, trace, stride, serial)
     with runtime.first_launch(("simulate", serial), simulate_kernel):
         simulate_kernel(*args)
     if serial not in _DIRECT:

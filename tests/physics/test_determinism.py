@@ -155,3 +155,41 @@ def test_batches_above_the_kept_size_get_buffers_of_their_own(monkeypatch, rando
     big = simulate_shots(balls[:100], on[:100], act[:100])
     assert shots._Buffers.kept is kept  # not grown, not replaced
     _same(small, big, slice(None), slice(0, 40))
+
+
+def test_task_stride_gives_small_batches_tasks_of_their_own():
+    # Taichi 1.7 hands its CPU threads tasks of 512 loop iterations: a stride of 512 makes
+    # each shot a task; larger batches get fewer iterations per shot (about 32 tasks per
+    # thread), and CUDA always 1.
+    from ninepool_ti.physics.runtime import TASK_ITEMS, task_stride
+
+    cpu2 = {"arch": "cpu", "fp": "f64", "threads": 2}
+    assert task_stride(13, cpu2) == TASK_ITEMS == 512
+    assert task_stride(64, cpu2) == 512
+    for n in (64, 100, 256, 1000, 8192, 50_000):
+        s = task_stride(n, cpu2)
+        assert s >= 1 and TASK_ITEMS % s == 0
+        tasks = -(-n * s // TASK_ITEMS)
+        assert tasks >= min(n, 32 * 2)  # enough tasks for both threads and load balance
+        assert n * s < 2**31
+    assert task_stride(10**6, cpu2) == 1
+    assert task_stride(64, dict(cpu2, arch="cuda")) == 1
+
+
+def test_results_do_not_depend_on_the_stride(monkeypatch, random_batch, breaks_batch):
+    # Every stride visits each shot once (only the first iteration of its block works).
+    import ninepool_ti.physics.shots as shots
+    from ninepool_ti.physics import runtime
+
+    balls = np.concatenate([breaks_batch[0][:20], random_batch[0][:80]])
+    on = np.concatenate([breaks_batch[1][:20], random_batch[1][:80]])
+    act = np.concatenate([breaks_batch[2][:20], random_batch[2][:80]])
+    base = None
+    for stride in (1, 3, 512):
+        monkeypatch.setattr(runtime, "task_stride", lambda n, now, s=stride: s)
+        r = simulate_shots(balls, on, act, trace=True, trace_len=64)
+        if base is None:
+            base = r
+        for k, v in _all_arrays(base).items():
+            assert np.array_equal(v, _all_arrays(r)[k]), (stride, k)
+    assert len(balls) > shots.SERIAL_MAX_SHOTS  # the parallel instance ran

@@ -52,3 +52,50 @@ def test_the_physics_kernel_launches_through_first_launch():
     st = new_game(np.random.default_rng(0), table)
     simulate_shots(st.balls[None], st.on_table[None], [[3.0, 90.0, 0.0, 0.0, 0.0]], table=table)
     assert ("simulate", True) in runtime._LAUNCHED  # one shot runs serialised
+
+
+# --- Taichi's front end, made lighter (runtime._lighten_frontend) ---------------------------
+
+import taichi as ti  # noqa: E402
+
+
+@ti.kernel
+def _kernel_with_an_undefined_name(x: ti.types.ndarray()):
+    for i in range(x.shape[0]):
+        x[i] = _no_such_name_here  # noqa: F821 (the error under test)
+
+
+def test_the_cpu_skips_taichis_ir_passes_and_the_frontend_is_lightened(monkeypatch):
+    monkeypatch.delenv("NINEPOOL_TI_FULL_ERRORS", raising=False)
+    runtime.init()
+    if runtime.current()["arch"] != "cpu":
+        return  # CUDA keeps Taichi's defaults
+    assert ti.lang.impl.current_cfg().advanced_optimization is False
+    # Both front-end changes apply to this Taichi (a newer one without them fails here).
+    assert runtime._lighten_frontend() is True
+
+
+def test_a_kernel_error_still_names_its_file_line_and_function():
+    runtime.init()
+    with open(__file__) as f:
+        line = 1 + next(i for i, t in enumerate(f) if "= _no_such_name_here" in t)
+    try:
+        _kernel_with_an_undefined_name(np.zeros(3))
+    except Exception as e:  # Taichi's own error type for a name it cannot resolve
+        msg = str(e)
+    else:
+        raise AssertionError("the kernel compiled")
+    assert "_no_such_name_here" in msg
+    assert f'test_runtime.py", line {line}, in _kernel_with_an_undefined_name' in msg
+
+
+def test_source_lines_read_once_are_those_inspect_reads():
+    import inspect
+
+    from taichi.lang import kernel_impl
+
+    runtime.init()
+    got = kernel_impl.getsourcelines(_kernel_with_an_undefined_name.__wrapped__)
+    again = kernel_impl.getsourcelines(_kernel_with_an_undefined_name.__wrapped__)
+    assert got == inspect.getsourcelines(_kernel_with_an_undefined_name.__wrapped__)
+    assert again == got and again[0] is not got[0]  # a fresh list each call
