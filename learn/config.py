@@ -43,6 +43,13 @@ class SelfPlayConfig:
     """Beyond the paper: tuples taken from the search's noisy replays, per tried root macro
     (the first ``replay_tuples`` replays of its best candidate), besides the shot played;
     0 = only the shot played (the paper). Needs noise."""
+    value_targets: bool = False
+    """Beyond the paper: for each tried root macro among the re-ranked candidates, one tuple
+    whose Q target is the search's own value of its best candidate (the mean of
+    r + gamma * max Q(s', .) over its noisy replays), besides the tuples above. Stored as a
+    terminal tuple whose reward is that value, so the learner does not bootstrap it (an update
+    on it needs no next-state pass); its bootstrap is the net at self-play time. Needs noise.
+    Not measured yet (docs/learning.md)."""
     workers: int = 0
     """Self-play workers: spawned processes (local backend; 0 plays in the training process)
     or Ray actors (ray backend; 0 = as many as the cluster's CPUs hold)."""

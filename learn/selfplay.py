@@ -68,6 +68,39 @@ def replay_transitions(d, state, game_id: int, per_macro: int) -> list:
     return out
 
 
+def value_transitions(d, state, game_id: int) -> list:
+    """Training tuples from the search's own values (``Decision.robust_values``): for each root
+    macro among the re-ranked candidates, one tuple with its best candidate's micro whose
+    target is that candidate's value, the mean of ``r + gamma * max Q(s', .)`` over its noisy
+    replays. It is stored as a terminal tuple (next state = the state) whose reward is the
+    value, so the learner's target for it is the value itself. Empty without replays."""
+    if d.robust_replays is None or len(d.robust_children) == 0:
+        return []
+    tree, macros = d.tree, d.state.omega
+    owners = tree.sub_macro_index[tree.child_sub[d.robust_children]]
+    balls = state.balls.astype(np.float32)
+    out = []
+    for k in np.unique(owners):
+        cands = np.flatnonzero(owners == k)
+        c = int(cands[np.argmax(d.robust_values[cands])])
+        macro = macros[int(k)]
+        out.append(
+            Transition(
+                balls=balls,
+                on_table=state.on_table.copy(),
+                macro=macro,
+                micro=tree.child_micro[d.robust_children[c]].astype(np.float32),
+                reward=float(d.robust_values[c]),
+                next_balls=balls,
+                next_on_table=state.on_table.copy(),
+                terminal=True,
+                default_micro=default_micros([macro])[0],
+                game_id=game_id,
+            )
+        )
+    return out
+
+
 def play_game(
     agent: RLAgent,
     game_id: int,
@@ -77,9 +110,11 @@ def play_game(
     max_shots: int = 40,
     eps: float = 0.0,
     replay_tuples: int = 0,
+    value_targets: bool = False,
 ) -> GameLog:
     """One game of the run-out protocol (``ninepool_ti.game.play_run``) collecting its tuples:
-    the shot played, and ``replay_tuples`` noisy replays per tried macro (``replay_transitions``).
+    the shot played, ``replay_tuples`` noisy replays per tried macro (``replay_transitions``)
+    and, with ``value_targets``, one search-value tuple per tried macro (``value_transitions``).
     """
     log = GameLog(game_id)
     agent.explore_eps = eps
@@ -88,6 +123,8 @@ def play_game(
         v = rec.verdict
         macro, micro = dec.macro, np.asarray(dec.info["micro"], dtype=np.float64)
         log.transitions += replay_transitions(dec.info["decision"], state, game_id, replay_tuples)
+        if value_targets:
+            log.transitions += value_transitions(dec.info["decision"], state, game_id)
         log.transitions.append(
             Transition(
                 balls=state.balls.astype(np.float32),
@@ -139,6 +176,7 @@ class Worker:
         net = build_net(cfg.net).to(device)
         self.agent = RLAgent.from_config(net, cfg, noise=cfg.selfplay.noise, device=device)
         self.replay_tuples = cfg.selfplay.replay_tuples
+        self.value_targets = cfg.selfplay.value_targets
         self.version = -1
 
     def play(self, version: int, weights, game_id, seed, noise, max_shots, eps) -> GameLog:
@@ -147,7 +185,17 @@ class Worker:
         if version != self.version:
             self.agent.net.load_state_dict(weights())
             self.version = version
-        return play_game(self.agent, game_id, seed, noise, None, max_shots, eps, self.replay_tuples)
+        return play_game(
+            self.agent,
+            game_id,
+            seed,
+            noise,
+            None,
+            max_shots,
+            eps,
+            self.replay_tuples,
+            self.value_targets,
+        )
 
 
 _WORKER: list = []  # the worker of this pool process
@@ -193,6 +241,7 @@ class SelfPlay:
                     sp.max_shots,
                     sp.exploration_macro_eps,
                     sp.replay_tuples,
+                    sp.value_targets,
                 )
                 for g in game_ids
             ]
