@@ -109,22 +109,29 @@ def test_mean_decision_s_leaves_out_the_kernels_compilation():
         name = "compiling"
 
         def __init__(self):
-            self.inner, self.calls = get_agent("greedy"), 0
+            self.inner, self.calls, self.own_s = get_agent("greedy"), 0, []
 
         def place(self, *a):
             return self.inner.place(*a)
 
         def decide(self, *a):
             self.calls += 1
-            with runtime.first_launch(("test-decision-kernel", id(self))):
-                time.sleep(0.6)
-            return self.inner.decide(*a)
+            if self.calls == 1:  # only a first launch compiles
+                with runtime.first_launch(("test-decision-kernel", id(self))):
+                    time.sleep(0.6)
+            t = time.perf_counter()
+            out = self.inner.decide(*a)
+            self.own_s.append(time.perf_counter() - t)
+            return out
 
+    # Compared with the inner player's own time, not a fixed bound, so that a loaded machine
+    # (a slow greedy decision) cannot fail it; a wait left in would add 0.6 s.
     agent = Compiling()
     before = runtime.compile_seconds()
     r = play_run(agent, 0, 3)
     assert agent.calls == len(r.decision_s) >= 1
     assert runtime.compile_seconds() - before >= 0.6
-    assert max(r.decision_s) < 0.5
-    s = evaluate(Compiling(), games=2, seed=3, progress=False)
-    assert s["mean_decision_s"] < 0.5
+    assert all(d < own + 0.3 for d, own in zip(r.decision_s, agent.own_s))
+    other = Compiling()  # alive beside the first: its own first launch (key by id)
+    s = evaluate(other, games=2, seed=3, progress=False)
+    assert s["mean_decision_s"] < np.mean(other.own_s) + 0.3
