@@ -102,7 +102,8 @@ def main():
 
 def merge(args) -> list:
     """The agent rows of earlier runs, which must share games, seed and noise (their values
-    replace the command line's)."""
+    replace the command line's). A row whose player (``spec``) and game-by-game outcomes
+    repeat an earlier row's is the same player replayed (a second run's partner): kept once."""
     rows, key = [], None
     for path in args.merge:
         with open(path) as f:
@@ -111,7 +112,12 @@ def merge(args) -> list:
         if key is not None and k != key:
             raise SystemExit(f"{path}: games/seed/noise {k} differ from {key}")
         key = k
-        rows += d["agents"]
+        for r in d["agents"]:
+            same = (r.get("spec", r["agent"]), r["run_out"], r.get("pocketed"))
+            if not any(
+                (q.get("spec", q["agent"]), q["run_out"], q.get("pocketed")) == same for q in rows
+            ):
+                rows.append(r)
     args.games, args.seed, args.noise = key
     if len(rows) < 2:
         raise SystemExit("the JSONs hold fewer than two agents")

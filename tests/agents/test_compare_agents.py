@@ -49,6 +49,21 @@ def test_merged_runs_must_share_games_seed_and_noise(tmp_path):
     args = types.SimpleNamespace(merge=[write("a.json", 7, "rl"), write("b.json", 7, "mcts")])
     rows = merge(args)
     assert [r["agent"] for r in rows] == ["rl", "mcts"] and (args.games, args.seed) == (2, 7)
+    # The same player with the same outcomes in two runs is kept once; other outcomes are not.
+    args.merge.append(write("a.json", 7, "rl"))
+    assert [r["agent"] for r in merge(args)] == ["rl", "mcts"]
+    (tmp_path / "d.json").write_text(
+        json.dumps(
+            {
+                "games": 2,
+                "seed": 7,
+                "noise": "fastfiz",
+                "agents": [{"agent": "rl", "run_out": [False, False], "pocketed": [1, 1]}],
+            }
+        )
+    )
+    args.merge.append(str(tmp_path / "d.json"))
+    assert [r["agent"] for r in merge(args)] == ["rl", "mcts", "rl"]
     args.merge.append(write("c.json", 8, "greedy"))
     with pytest.raises(SystemExit, match="differ"):
         merge(args)
