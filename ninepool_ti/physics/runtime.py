@@ -57,14 +57,12 @@ def _lighten_frontend() -> bool:
     ``NINEPOOL_TI_FULL_ERRORS=1`` keeps Taichi's own messages. True when both applied."""
     if os.environ.get("NINEPOOL_TI_FULL_ERRORS") == "1":
         return False
-    try:
-        from taichi.lang import kernel_impl
-        from taichi.lang.ast import ast_transformer_utils as atu
-
-        ctx_cls = atu.ASTTransformerContext
+    try:  # Taichi internals of the pinned 1.7 series (imported by ``import taichi``)
+        kernel_impl = ti.lang.kernel_impl
+        ctx_cls = ti.lang.ast.ast_transformer_utils.ASTTransformerContext
         get_lines = kernel_impl.getsourcelines
         ctx_cls.get_pos_info  # noqa: B018 (present in this Taichi)
-    except (ImportError, AttributeError):
+    except AttributeError:  # another Taichi: its front end is left as it is
         return False
     if getattr(get_lines, "_ninepool", False):
         return True
