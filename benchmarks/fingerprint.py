@@ -156,7 +156,7 @@ def cli(tmp: Path) -> dict:
 
 
 def train(tmp: Path) -> dict:
-    import torch
+    from learn.learner import read_checkpoint  # torch: only for this part (--skip-train)
 
     _cli(
         "train",
@@ -167,7 +167,7 @@ def train(tmp: Path) -> dict:
         "--fresh",
         cwd=tmp,
     )
-    ck = torch.load(tmp / "run" / "ckpt.pt", map_location="cpu", weights_only=False)
+    ck = read_checkpoint(tmp / "run" / "ckpt.pt")  # the checked file format (header + torch bytes)
     out = {}
     for key in ("net", "target"):
         sd = ck["learner"].get(key)
