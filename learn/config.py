@@ -99,6 +99,12 @@ class TrainLoopConfig:
     """Write the checkpoint every this many iterations (atomic; resume restarts there)."""
     seed: int = 0
     """Seed of self-play games, sampling and network initialisation."""
+    init_from: str = ""
+    """Start the nets from these weights instead of a random initialisation (fine-tuning): a
+    training checkpoint (``runs/NAME/ckpt.pt``), a weights file, or "shipped" (the weights that
+    ship with the package). Its network must have this config's ``net`` shape. The optimizer,
+    replay and counters start fresh; the file's SHA-256 goes into the checkpoint and
+    ``summary.json``. Empty: a random initialisation (the paper)."""
     device: str = "auto"
     """torch device: auto (cuda if available), cpu or cuda."""
     threads: int = 0

@@ -15,6 +15,7 @@ checkpoint, ``summary.json`` and the next row of ``metrics.jsonl`` (``config_cha
 
 from __future__ import annotations
 
+import hashlib
 import json
 import os
 import sys
@@ -24,7 +25,8 @@ import numpy as np
 import torch
 
 from learn import config as C
-from learn.agent import RLAgent
+from learn import weights
+from learn.agent import RLAgent, load_player
 from learn.learner import Learner, atomic_write, read_checkpoint
 from learn.nets import build_net
 from learn.plots import plot_run
@@ -33,6 +35,24 @@ from learn.selfplay import SelfPlay
 from ninepool_ti import ConfigError, evaluate, get_agent
 from ninepool_ti.io import plot_hist
 from ninepool_ti.physics import is_noisy
+
+
+def init_net(net: torch.nn.Module, path: str) -> dict:
+    """Load the parameters of ``path`` (a checkpoint, a weights file or "shipped") into
+    ``net``; {"path", "sha256"} of the file. A missing file or a network of another shape is
+    a one-line ConfigError."""
+    path = weights.DEFAULT if path == "shipped" else path
+    src, _ = load_player(path)
+    try:
+        net.load_state_dict(src.state_dict())
+    except RuntimeError:
+        raise ConfigError(
+            f"train.init_from: {path} holds a network of another shape than this config's net"
+        ) from None
+    h = hashlib.sha256()
+    with open(path, "rb") as f:
+        h.update(f.read())
+    return {"path": os.path.abspath(path), "sha256": h.hexdigest()}
 
 
 def _device(name: str) -> str:
@@ -65,6 +85,9 @@ class Run:
         self.device = _device(tc.device)
         torch.manual_seed(tc.seed)
         self.net = build_net(cfg.net)
+        self.init = None  # {"path", "sha256"} of the weights the run started from
+        if tc.init_from and not resume:
+            self.init = init_net(self.net, tc.init_from)
         self.learner = Learner(self.net, cfg.learner, device=self.device)
         self.replay = ReplayBuffer(tc.replay_capacity)
         self.rng = np.random.default_rng([tc.seed, 17])
@@ -107,6 +130,7 @@ class Run:
                 iteration=self.iteration, games=self.games, run_outs=self.run_outs, wall=self.wall
             ),
             "logs": {f: os.path.getsize(os.path.join(self.dir, f)) for f in LOGS},
+            "init": self.init,
         }
         try:
             self.learner.save_checkpoint(self.ckpt, extra)
@@ -138,6 +162,7 @@ class Run:
             c["wall"],
         )
         self.saved = self.iteration
+        self.init = ck["extra"].get("init")
         self.config_changes = list(ck["extra"].get("config_changes", []))
         if changes:
             self.config_changes.append({"iteration": self.iteration, "changes": changes})
@@ -367,6 +392,8 @@ def finish(run: Run, final_eval: bool, extra: dict | None = None) -> dict:
     }
     if run.config_changes:
         summary["config_changes"] = run.config_changes
+    if run.init:
+        summary["init_from"] = run.init
     summary["plots"] = plot_run(run.dir)
     if final_eval:
         summary["eval"] = _eval(run, tc.eval_games, "final")
