@@ -55,9 +55,7 @@ def test_a_run_starts_from_the_given_checkpoint_and_records_its_digest(source, t
     assert run.init == {"path": str(source.resolve()), "sha256": digest}
 
 
-def test_the_digest_reaches_the_checkpoint_and_the_summary_and_survives_a_resume(
-    source, tmp_path
-):
+def test_the_digest_reaches_the_checkpoint_and_the_summary_and_survives_a_resume(source, tmp_path):
     d = tmp_path / "ft"
     cfg = _cfg(f"train.init_from={source}")
     train(cfg, str(d), progress=False, final_eval=False)
