@@ -338,11 +338,13 @@ def loop(cfg: C.TrainConfig, iteration: int, step, progress: bool, on_iteration,
     if progress:
         from tqdm import tqdm  # optional heavy dependency: loaded only for a progress bar
 
+        # The bar runs to whichever ends the run first, the iterations or the time budget
+        # (a budgeted run of 10,000 iterations would otherwise show 0% and an ETA of days).
         bar = tqdm(
-            total=tc.iterations,
-            initial=iteration,
+            total=100.0,
+            initial=_done(tc, iteration, 0.0),
             desc=f"train {cfg.name}",
-            unit="it",
+            bar_format="{desc}: {percentage:3.0f}%|{bar}| {elapsed}<{remaining}{postfix}",
             dynamic_ncols=True,
         )
     t_start = time.perf_counter()
@@ -355,8 +357,9 @@ def loop(cfg: C.TrainConfig, iteration: int, step, progress: bool, on_iteration,
             if on_iteration is not None:
                 on_iteration(ctx, row)
             if bar is not None:
-                bar.n = iteration
+                bar.n = _done(tc, iteration, time.perf_counter() - t_start)
                 bar.set_postfix(  # counts as text: tqdm writes 10000 as "1e+4"
+                    it=f"{iteration}/{tc.iterations}",
                     games=str(row["games"]),
                     tuples=str(row["tuples"]),
                     loss=f"{row.get('losses/loss_total', float('nan')):.3f}",
@@ -366,6 +369,15 @@ def loop(cfg: C.TrainConfig, iteration: int, step, progress: bool, on_iteration,
     finally:
         if bar is not None:
             bar.close()
+
+
+def _done(tc, iteration: int, elapsed: float) -> float:
+    """Percent of the run done: of its iterations or of its time budget (which counts from
+    this process's first iteration), whichever is further."""
+    frac = iteration / tc.iterations
+    if tc.time_budget_s:
+        frac = max(frac, elapsed / tc.time_budget_s)
+    return round(100.0 * min(frac, 1.0), 2)
 
 
 def after_iteration(run: Run):

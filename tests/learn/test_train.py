@@ -180,3 +180,23 @@ def test_the_rl_agent_adds_sweep_macros_when_its_config_says_so():
         d, game = agent.plan(state, table, np.random.default_rng(0))
         kinds = {m.kind for m in game.macros(d.state)}
         assert ("sweep" in kinds) == sweep and "safe" in kinds
+
+
+def test_the_progress_bar_runs_to_whichever_ends_the_run_first(tmp_path, capsys):
+    """A run with a time budget shows the share of the budget spent, not 1 of 10,000
+    iterations and an ETA of days; one without shows its iterations."""
+    from learn.run import _done
+
+    cfg = C.load(str(SMOKE))
+    tc = cfg.train
+    tc.iterations, tc.time_budget_s = 10_000, 60.0
+    assert _done(tc, 9, 30.0) == 50.0  # time binds
+    assert _done(tc, 9_000, 30.0) == 90.0  # iterations bind
+    assert _done(tc, 9, 600.0) == 100.0  # past the budget: full, never more
+    tc.time_budget_s = 0.0
+    assert _done(tc, 2_500, 1e6) == 25.0
+    cfg.train.iterations = 1
+    cfg.selfplay.games_per_iteration, cfg.selfplay.max_shots = 2, 4
+    train(cfg, str(tmp_path / "r"), progress=True, final_eval=False)
+    err = capsys.readouterr().err
+    assert "100%" in err and "it=1/1" in err, err
