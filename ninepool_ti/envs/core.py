@@ -32,9 +32,9 @@ from ninepool_ti.agents.base import place_many
 from ninepool_ti.errors import ConfigError, InputError, NinepoolError
 from ninepool_ti.game import features, rules
 from ninepool_ti.game.omega import macros_batch
-from ninepool_ti.game.runout import break_outcome, break_setup
+from ninepool_ti.game.runout import break_outcomes, break_setups
 from ninepool_ti.game.search_game import MICRO_HIGH, MICRO_LOW, micros_to_actions
-from ninepool_ti.game.state import free_spot_for_cue
+from ninepool_ti.game.state import GameState, free_spot_for_cue
 from ninepool_ti.io.render import Canvas, shot_picture
 from ninepool_ti.physics.action import (
     FIELDS,
@@ -224,18 +224,13 @@ class Engine:
         if self.o.noise is not None and len(played):
             idx = self.key[played] * SHOTS_PER_EPISODE + self.shots[played]
             shots[legal] = self.o.noise.apply(shots[legal], seed=NOISE_SEED, shot_index=idx)
-        before = []
-        for r, key in zip(starts.tolist(), np.asarray(keys).reshape(-1).tolist()):
-            self.key[r] = key
-            before.append(break_setup(np.random.default_rng(key), self.o.table))
-        nb = len(before)
-        balls = np.concatenate(
-            [np.array([s.balls for s, _ in before]).reshape(nb, 10, 2), self.balls[played]]
-        )
-        on = np.concatenate(
-            [np.array([s.on_table for s, _ in before]).reshape(nb, 10), self.on[played]]
-        )
-        acts = np.concatenate([np.array([a for _, a in before]).reshape(nb, 5), shots[legal]])
+        keys = np.asarray(keys, dtype=np.int64).reshape(-1)
+        self.key[starts] = keys
+        rack, rack_on, break_acts = break_setups(keys.tolist(), self.o.table)
+        nb = len(starts)
+        balls = np.concatenate([rack, self.balls[played]])
+        on = np.concatenate([rack_on, self.on[played]])
+        acts = np.concatenate([break_acts, shots[legal]])
         res = None
         if len(acts):
             res = simulate_shots(
@@ -244,7 +239,7 @@ class Engine:
         rewards = np.full(len(rows), -1.0)
         terminated = np.ones(len(rows), bool)
         if nb:
-            self._finish_breaks(starts, before, res)
+            self._finish_breaks(starts, rack_on, res)
         if len(played):
             rw, cont = self._finish_shots(played, res, nb, on[nb:])
             rewards[legal], terminated[legal] = rw, ~cont
@@ -255,25 +250,21 @@ class Engine:
         self._observe(np.concatenate([starts, rows]))
         return rewards, terminated
 
-    def _finish_breaks(self, starts, before, res):
+    def _finish_breaks(self, starts, rack_on, res):
         verdicts = rules.judge_batch(
-            _rows(res, slice(0, len(before))),
-            np.array([s.on_table for s, _ in before]),
-            rules.ShotContext(is_break=True),
+            _rows(res, slice(0, len(starts))), rack_on, rules.ShotContext(is_break=True)
         )
-        after = [
-            break_outcome(state, res.final_xy[j], res.on_table[j], verdicts[j], self.o.table)
-            for j, (state, _) in enumerate(before)
-        ]
-        self.balls[starts] = [s.balls for s in after]
-        self.on[starts] = [s.on_table for s in after]
+        balls, on, hand = break_outcomes(
+            res.final_xy[: len(starts)], res.on_table[: len(starts)], verdicts, self.o.table
+        )
+        self.balls[starts], self.on[starts] = balls, on
         # Ball in hand: the built-in agents' straight-in spot (Agent.place, batched).
-        hand = np.array([s.ball_in_hand for s in after], bool)
         if hand.any():
             rows = starts[hand]
             xy, found = place_many(self.balls[rows], self.on[rows], self.o.table)
             for k in np.nonzero(~found)[0].tolist():
-                xy[k] = free_spot_for_cue(after[np.nonzero(hand)[0][k]], self.o.table)
+                state = GameState(balls[hand][k], on[hand][k], is_break=False, ball_in_hand=True)
+                xy[k] = free_spot_for_cue(state, self.o.table)
             self.balls[rows, 0] = xy
             self.on[rows, 0] = True
         self.shots[starts] = 0

@@ -42,17 +42,27 @@ def rack_nine(
     random (WPA rule 3.2). Neighbours are separated by ``gap`` metres (a frozen rack)."""
     table = table or make_table("9ft")
     R = R or DEFAULT.ball.R
-    spots = _diamond(float(table.foot_spot[0]), float(table.foot_spot[1]), 2 * R + gap)
-    # Spot 0 is the apex (the 1), spot 4 the centre (the 9).
-    others = [2, 3, 4, 5, 6, 7, 8]
+    spots = rack_spots(table, R, gap)
+    others = list(OTHERS)
     if shuffle:
         rng = rng or np.random.default_rng()
         others = list(rng.permutation(others))
     out = np.zeros((10, 2))
     out[0] = table.head_spot
     out[[1, 9]] = spots[[0, 4]]
-    out[others] = spots[[1, 2, 3, 5, 6, 7, 8]]
+    out[others] = spots[OTHER_SPOTS]
     return out
+
+
+#: The balls ``rack_nine`` shuffles (all but the 1 at the apex and the 9 in the centre), and the
+#: diamond's spots they take, in order (spot 0 is the apex, spot 4 the centre).
+OTHERS = (2, 3, 4, 5, 6, 7, 8)
+OTHER_SPOTS = [1, 2, 3, 5, 6, 7, 8]
+
+
+def rack_spots(table: Table, R: float, gap: float = 2e-6) -> np.ndarray:
+    """[9, 2] the diamond's spots of a frozen rack on ``table`` (read-only)."""
+    return _diamond(float(table.foot_spot[0]), float(table.foot_spot[1]), 2 * R + gap)
 
 
 @lru_cache(maxsize=16)

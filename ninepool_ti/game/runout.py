@@ -25,6 +25,7 @@ import numpy as np
 
 from ninepool_ti.errors import InputError
 from ninepool_ti.game import rules
+from ninepool_ti.game.racks import OTHER_SPOTS, OTHERS, rack_spots
 from ninepool_ti.game.state import apply_verdict, new_game, place_cue_ball, play_shot
 from ninepool_ti.physics import runtime
 from ninepool_ti.physics.noise import noise_or_none
@@ -59,15 +60,48 @@ def wilson(k: int, n: int, z: float = 1.96):
 def break_setup(rng: np.random.Generator, table: Table):
     """The break before it is played: rack, the cue ball at random behind the head string and
     a hard stroke at the 1. Returns (state with the cue ball placed, action [5])."""
-    R = DEFAULT.ball.R
     state = new_game(rng, table)
-    xy = np.array([rng.uniform(2 * R, table.w - 2 * R), rng.uniform(2 * R, table.head_string)])
+    x, y, dphi, v0 = _break_draws(rng, table)
     # place_cue_ball without its check: 2R from the rails behind the head string, with the
     # rack at the foot, is a valid spot by construction (and the check costs as much as a rack).
+    xy = np.array([x, y])
     state.balls[0], state.on_table[0], state.ball_in_hand = xy, True, False
     d = state.balls[1] - xy
-    phi = np.degrees(np.arctan2(d[1], d[0])) + rng.normal(0.0, 0.5)
-    return state, np.array([rng.uniform(6.5, 8.0), phi, 0.0, 0.0, 0.0])
+    phi = np.degrees(np.arctan2(d[1], d[0])) + dphi
+    return state, np.array([v0, phi, 0.0, 0.0, 0.0])
+
+
+def _break_draws(rng: np.random.Generator, table: Table):
+    """The break's draws after the rack's: cue ball x, y, the aim's error and the speed."""
+    R = DEFAULT.ball.R
+    x = rng.uniform(2 * R, table.w - 2 * R)
+    y = rng.uniform(2 * R, table.head_string)
+    return x, y, rng.normal(0.0, 0.5), rng.uniform(6.5, 8.0)
+
+
+def break_setups(keys, table: Table):
+    """``break_setup(np.random.default_rng(key), table)`` for every key, as arrays (the same
+    draws, the same numbers): (balls [n, 10, 2], on_table [n, 10], actions [n, 5]). The
+    batched environment's resets; a state object per break cost as much as its simulation."""
+    R = DEFAULT.ball.R
+    keys = list(keys)
+    n = len(keys)
+    order = np.zeros((n, len(OTHERS)), np.int64)
+    draws = np.zeros((n, 4))
+    for i, key in enumerate(keys):
+        rng = np.random.default_rng(key)
+        order[i] = rng.permutation(list(OTHERS))  # rack_nine's draw
+        draws[i] = _break_draws(rng, table)
+    spots = rack_spots(table, R)
+    balls = np.zeros((n, 10, 2))
+    balls[:, 0] = draws[:, :2]
+    balls[:, 1], balls[:, 9] = spots[0], spots[4]
+    balls[np.arange(n)[:, None], order] = spots[OTHER_SPOTS]
+    d = balls[:, 1] - balls[:, 0]
+    actions = np.zeros((n, 5))
+    actions[:, 0] = draws[:, 3]
+    actions[:, 1] = np.degrees(np.arctan2(d[:, 1], d[:, 0])) + draws[:, 2]
+    return balls, np.ones((n, 10), bool), actions
 
 
 def break_outcome(state, final_xy, on_table, verdict, table: Table):
@@ -84,6 +118,19 @@ def break_outcome(state, final_xy, on_table, verdict, table: Table):
     nxt = apply_verdict(state, final_xy, on_table, keep_turn, table)
     nxt.push_out_allowed = False
     return nxt
+
+
+def break_outcomes(final_xy, on_table, verdicts, table: Table):
+    """``break_outcome`` of breaks from full racks, as arrays: (balls [n, 10, 2], on_table
+    [n, 10], ball_in_hand [n]) of the states the agent plays from."""
+    balls = np.array(final_xy, float)
+    on = np.array(on_table, bool)
+    for j in np.nonzero(~on[:, 9])[0].tolist():  # the 9 dropped: spotted
+        balls[j, 9] = rules.spot_position(balls[j], on[j], table, DEFAULT.ball.R)
+        on[j, 9] = True
+    hand = ~on[:, 0] | np.array([bool(v.ball_in_hand) for v in verdicts], bool)
+    on[hand, 0] = False
+    return balls, on, hand
 
 
 def random_break(rng: np.random.Generator, table: Table, keep=False):
@@ -218,6 +265,8 @@ __all__ = [
     "random_break",
     "break_setup",
     "break_outcome",
+    "break_setups",
+    "break_outcomes",
     "wilson",
     "GameResult",
 ]

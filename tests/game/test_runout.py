@@ -135,3 +135,36 @@ def test_mean_decision_s_leaves_out_the_kernels_compilation():
     other = Compiling()  # alive beside the first: its own first launch (key by id)
     s = evaluate(other, games=2, seed=3, progress=False)
     assert s["mean_decision_s"] < np.mean(other.own_s) + 0.3
+
+
+def test_batched_breaks_are_the_single_breaks_number_for_number():
+    """break_setups / break_outcomes (the batched environment's resets) give what
+    break_setup / break_outcome give for each key, on real breaks and on the rare cases
+    (the 9 dropped and spotted, the cue ball pocketed, a foul leaving it on the table)."""
+    from ninepool_ti.game import rules
+    from ninepool_ti.game.runout import break_outcome, break_outcomes, break_setup, break_setups
+    from ninepool_ti.physics import make_table, simulate_shots
+
+    table = make_table("9ft")
+    keys = [0, 1, 7, 2**40 + 3, 123456789]
+    balls, on, acts = break_setups(keys, table)
+    for i, key in enumerate(keys):
+        state, act = break_setup(np.random.default_rng(key), table)
+        assert np.array_equal(balls[i], state.balls) and np.array_equal(on[i], state.on_table)
+        assert np.array_equal(acts[i], act)
+    assert len({balls[i].tobytes() for i in range(len(keys))}) == len(keys)  # racks differ
+
+    res = simulate_shots(balls, on, acts, table=table)
+    final, left = np.array(res.final_xy), np.array(res.on_table)
+    left[1, 9] = False  # the 9 dropped on this one
+    left[2, 0] = False  # the cue ball in a pocket on this one
+    verdicts = [rules.Verdict(legal=True, continues=True) for _ in keys]
+    verdicts[3] = rules.Verdict(legal=False, foul="no rail", ball_in_hand=True)
+    got = break_outcomes(final, left, verdicts, table)
+    for i, key in enumerate(keys):
+        state, _ = break_setup(np.random.default_rng(key), table)
+        want = break_outcome(state, final[i], left[i], verdicts[i], table)
+        assert np.array_equal(got[1][i], want.on_table)
+        assert np.array_equal(got[0][i][want.on_table], want.balls[want.on_table])
+        assert got[2][i] == want.ball_in_hand
+    assert got[1][1, 9] and not got[1][2, 0] and got[2][3] and not got[2][0]
