@@ -56,7 +56,9 @@ class RLAgent(PlannerAgent):
     search in ``cpu.yaml``). Given ``net`` and ``search`` (self-play, the training run's own
     evaluation) the player searches with ``search``. ``batch_size``, ``max_steps``,
     ``max_trials`` (-1: no cap), ``max_macros`` and ``robust`` (when not 0) then replace single
-    settings: ``rl:budget=checkpoint,max_steps=200``.
+    settings: ``rl:budget=checkpoint,max_steps=200``. ``explore`` scales the trials'
+    exploration around pi(s, A) (1: the paper's scales; below 1 the search stays nearer the
+    learned micro).
     """
 
     name = "rl"
@@ -76,6 +78,7 @@ class RLAgent(PlannerAgent):
         robust: int = 0,
         max_trials: int = 0,
         budget: str = "",
+        explore: float = 1.0,
     ):
         if budget not in ("", "mcts", "checkpoint"):
             raise ConfigError(
@@ -113,7 +116,7 @@ class RLAgent(PlannerAgent):
         search = dataclasses.replace(search, **{k: v for k, v in change.items() if v})
         if max_trials:
             search = dataclasses.replace(search, max_trials=None if max_trials < 0 else max_trials)
-        super().__init__(for_noise(search, noise), noise, max_macros or 8, sweep)
+        super().__init__(for_noise(search, noise), noise, max_macros or 8, sweep, explore=explore)
         self.net = net
         self.device = device
         self.explore_eps = 0.0  # self-play: chance of a random macro of Omega(s) instead of A*

@@ -14,6 +14,7 @@ import numpy as np
 
 from ninepool_ti.agents.base import Agent, Choice
 from ninepool_ti.agents.registry import register
+from ninepool_ti.errors import ConfigError
 from ninepool_ti.game.heuristics import HeuristicEvaluator
 from ninepool_ti.game.search_game import NineBall, micros_to_actions
 from ninepool_ti.physics.noise import is_noisy
@@ -36,7 +37,8 @@ def for_noise(config: SearchConfig, noise) -> SearchConfig:
 
 
 class PlannerAgent(Agent):
-    """The planner with ``evaluator_for(table)`` on ``NineBall(table, noise, ...)``."""
+    """The planner with ``evaluator_for(table)`` on ``NineBall(table, noise, ...)``.
+    ``explore`` scales the trials' exploration around the policy's micro (``MICRO_SIGMA``)."""
 
     def __init__(
         self,
@@ -45,7 +47,11 @@ class PlannerAgent(Agent):
         max_macros: int = 8,
         sweep: bool = False,
         noisy_trials: bool = False,
+        explore: float = 1.0,
     ):
+        if not (isinstance(explore, (int, float)) and 0 < explore < float("inf")):
+            raise ConfigError(f"agent option 'explore' must be a number above 0, not {explore!r}")
+        self.explore = float(explore)
         self.config = config
         self.game_noise = noise if is_noisy(noise) else None
         self.max_macros = max_macros
@@ -65,6 +71,7 @@ class PlannerAgent(Agent):
             noisy_trials=self.noisy_trials,
             seed=seed,
             sweep=self.sweep,
+            explore=self.explore,
         )
         root = game.root(state.balls, state.on_table)
         d = plan(game, self.evaluator_for(table), root, self.config, rng=seed)
@@ -101,6 +108,7 @@ class MCTSAgent(PlannerAgent):
         max_macros: int = 8,
         seed: int = 0,
         sweep: bool = True,
+        explore: float = 1.0,
     ):
         noisy = is_noisy(noise)
         # Under execution noise the search ranks its best candidates by replays under noise.
@@ -113,7 +121,7 @@ class MCTSAgent(PlannerAgent):
             # A sweep macro's policy is an exact shot found by simulation: try it as is.
             mean_first=sweep,
         )
-        super().__init__(config, noise, max_macros, sweep, noisy_trials)
+        super().__init__(config, noise, max_macros, sweep, noisy_trials, explore)
         sigma = sigma_deg if sigma_deg is not None else (0.3 if noisy else 0.1)
         self.evaluator = HeuristicEvaluator(sigma)
 

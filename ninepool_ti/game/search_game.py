@@ -69,6 +69,7 @@ class NineBall:
         noisy_trials: bool = False,
         seed: int = 0,
         sweep: bool = False,
+        explore: float = 1.0,
     ):
         self.table = table or make_table("9ft")
         self.noise = noise_or_none(noise)
@@ -80,7 +81,8 @@ class NineBall:
         # At the root only: when Omega(s) holds nothing but safeties, add the pots a sweep of
         # simulated cue directions finds (``omega.sweep``).
         self.sweep = sweep
-        self.micro_space = MicroSpace(MICRO_LOW, MICRO_HIGH, MICRO_SIGMA)
+        # The trials' exploration around pi(s, A): MICRO_SIGMA times ``explore``.
+        self.micro_space = MicroSpace(MICRO_LOW, MICRO_HIGH, MICRO_SIGMA * float(explore))
         self.shots_simulated = 0
         self._calls = 0
 

@@ -59,3 +59,30 @@ def test_planners_rerank_by_noisy_replays_only_under_noise():
     assert for_noise(SearchConfig(robust=5), "fastfiz").robust == 5  # an explicit choice holds
     assert for_noise(SearchConfig(robust=5), None).robust == 0  # replays of an exact shot
     assert for_noise(SearchConfig(robust=5), "none").robust == 0
+
+
+def test_explore_scales_the_trials_spread_around_the_policy():
+    """``explore`` (mcts and rl) narrows or widens the micro trials around pi(s, A): the
+    spread of the tried cut-angle offsets follows it; 0 or a negative is one line."""
+    import numpy as np
+
+    from ninepool_ti.game.racks import rack_nine
+    from ninepool_ti.game.state import GameState
+    from ninepool_ti.physics import make_table
+
+    table = make_table("9ft")
+    balls = rack_nine(np.random.default_rng(1), table)
+    balls[1:] += np.array([0.0, -0.5])  # the rack, loosened toward the middle
+    balls[1:] += np.random.default_rng(2).uniform(-0.08, 0.08, (9, 2)) * np.arange(9)[:, None]
+    state = GameState(balls=balls, on_table=np.ones(10, bool), is_break=False)
+    spread = {}
+    for explore in (1.0, 0.25):
+        agent = make_agent(f"mcts:explore={explore},max_steps=60", noise="none")
+        d, game = agent.plan(state, table, np.random.default_rng(0))
+        micro = d.tree.child_micro
+        assert len(micro) > 30
+        spread[explore] = float(np.std(micro[:, 0]))  # dpsi, degrees
+    assert 0.15 < spread[0.25] / spread[1.0] < 0.4
+    for bad in ("0", "-1"):
+        with pytest.raises(ConfigError, match="'explore' must be a number above 0"):
+            make_agent(f"mcts:explore={bad}")
