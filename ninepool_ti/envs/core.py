@@ -251,11 +251,9 @@ class Engine:
         return rewards, terminated
 
     def _finish_breaks(self, starts, rack_on, res):
-        verdicts = rules.judge_batch(
-            _rows(res, slice(0, len(starts))), rack_on, rules.ShotContext(is_break=True)
-        )
+        fouled = rules.break_fouls_batch(_rows(res, slice(0, len(starts))), rack_on)
         balls, on, hand = break_outcomes(
-            res.final_xy[: len(starts)], res.on_table[: len(starts)], verdicts, self.o.table
+            res.final_xy[: len(starts)], res.on_table[: len(starts)], fouled, self.o.table
         )
         self.balls[starts], self.on[starts] = balls, on
         # Ball in hand: the built-in agents' straight-in spot (Agent.place, batched).

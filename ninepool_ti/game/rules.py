@@ -345,6 +345,23 @@ def rewards_batch(results, on_table_before) -> tuple:
     return rewards, continues
 
 
+def break_fouls_batch(results, on_table_before) -> np.ndarray:
+    """[N] bool: which of N breaks are fouls (``judge(..., ShotContext(is_break=True))``
+    gives a foul, so the incoming player has cue ball in hand), vectorised: a scratch (WPA
+    6.1), the lowest ball not struck first, or no object ball pocketed and fewer than
+    ``BREAK_RAILS`` object balls to a rail (2.3)."""
+    first_hit, lowest, (pocket, cushion) = _batch(
+        results, on_table_before, ("pocket", "cushion_hits")
+    )
+    dropped = pocket >= 0
+    n_rail = (cushion[:, 1:] > 0).sum(axis=1)
+    return (
+        dropped[:, CUE]
+        | (first_hit != lowest)
+        | (~dropped[:, 1:].any(axis=1) & (n_rail < BREAK_RAILS))
+    )
+
+
 # ----- geometry --------------------------------------------------------------------------
 def _others(balls, on_table, skip=None):
     balls = np.asarray(balls, dtype=np.float64)

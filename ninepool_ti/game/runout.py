@@ -120,15 +120,16 @@ def break_outcome(state, final_xy, on_table, verdict, table: Table):
     return nxt
 
 
-def break_outcomes(final_xy, on_table, verdicts, table: Table):
-    """``break_outcome`` of breaks from full racks, as arrays: (balls [n, 10, 2], on_table
+def break_outcomes(final_xy, on_table, fouled, table: Table):
+    """``break_outcome`` of breaks from full racks whose verdicts' ``ball_in_hand`` is
+    ``fouled`` [n] (``rules.break_fouls_batch``), as arrays: (balls [n, 10, 2], on_table
     [n, 10], ball_in_hand [n]) of the states the agent plays from."""
     balls = np.array(final_xy, float)
     on = np.array(on_table, bool)
     for j in np.nonzero(~on[:, 9])[0].tolist():  # the 9 dropped: spotted
         balls[j, 9] = rules.spot_position(balls[j], on[j], table, DEFAULT.ball.R)
         on[j, 9] = True
-    hand = ~on[:, 0] | np.array([bool(v.ball_in_hand) for v in verdicts], bool)
+    hand = ~on[:, 0] | np.asarray(fouled, bool)
     on[hand, 0] = False
     return balls, on, hand
 

@@ -492,6 +492,24 @@ def test_rewards_batch_matches_judge_shot_by_shot():
     assert {None, "scratch", "no_contact", "wrong_ball_first", "no_rail"} <= kinds
 
 
+def test_break_fouls_batch_matches_judge_break_by_break():
+    # The batched environment's referee of its resets' breaks must agree with judge().
+    r, on = random_results(4000, np.random.default_rng(1))
+    on[:] = True  # breaks start from a full rack
+    lowest = np.ones(len(on), np.int8)
+    r.first_hit[r.first_hit > 0] = np.where(np.random.default_rng(2).random(4000) < 0.7, 1, 3)[
+        r.first_hit > 0
+    ]
+    r.cushion_hits = np.random.default_rng(3).integers(0, 2, (4000, 10))
+    fouled = rules.break_fouls_batch(r, on)
+    verdicts = judge_batch(r, on, BREAK)
+    np.testing.assert_array_equal(fouled, [v.foul is not None for v in verdicts])
+    np.testing.assert_array_equal(fouled, [v.ball_in_hand for v in verdicts])
+    assert 0.2 < fouled.mean() < 0.9 and (r.first_hit == lowest).any()
+    kinds = {v.foul for v in verdicts}
+    assert {None, "scratch", "illegal_break"} <= kinds
+
+
 def test_rewards_batch_wpa_cases():
     r, on = fake_results()
     rewards, continues = rules.rewards_batch(r, on)

@@ -160,7 +160,7 @@ def test_batched_breaks_are_the_single_breaks_number_for_number():
     left[2, 0] = False  # the cue ball in a pocket on this one
     verdicts = [rules.Verdict(legal=True, continues=True) for _ in keys]
     verdicts[3] = rules.Verdict(legal=False, foul="no rail", ball_in_hand=True)
-    got = break_outcomes(final, left, verdicts, table)
+    got = break_outcomes(final, left, [v.ball_in_hand for v in verdicts], table)
     for i, key in enumerate(keys):
         state, _ = break_setup(np.random.default_rng(key), table)
         want = break_outcome(state, final[i], left[i], verdicts[i], table)
