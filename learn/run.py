@@ -383,7 +383,7 @@ def _done(tc, iteration: int, elapsed: float) -> float:
 def after_iteration(run: Run):
     """The periodic held-out evaluation (``train.eval_every``)."""
     tc = run.cfg.train
-    if tc.eval_every and run.iteration % tc.eval_every == 0:
+    if tc.eval_every and tc.eval_games and run.iteration % tc.eval_every == 0:
         _eval(run, tc.eval_games, "periodic")
 
 
@@ -407,7 +407,7 @@ def finish(run: Run, final_eval: bool, extra: dict | None = None) -> dict:
     if run.init:
         summary["init_from"] = run.init
     summary["plots"] = plot_run(run.dir)
-    if final_eval:
+    if final_eval and tc.eval_games:  # 0 games: no evaluation (not an empty picture)
         summary["eval"] = _eval(run, tc.eval_games, "final")
     _write_json(os.path.join(run.dir, "summary.json"), summary)
     if run.tb is not None:

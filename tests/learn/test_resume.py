@@ -294,7 +294,7 @@ def _no_work(*a, **kw):
     "argv, message",
     [
         (["--config", "DIR"], "is a directory, not a YAML file"),
-        (["--config", "nosuch"], "no such file, nor a shipped config (shipped: cpu, finetune, paper"),
+        (["--config", "nosuch"], "no such file, nor a shipped config (shipped: cpu, finetune"),
         (["--config", "utf16.yaml"], "utf16.yaml is UTF-16 or UTF-32 text; save it as UTF-8"),
         (["--config", "latin1.yaml"], "latin1.yaml is not UTF-8 text (byte 0xe9 at offset 6)"),
         (["--config", "bad.yaml"], "bad.yaml is not valid YAML"),

@@ -200,3 +200,20 @@ def test_the_progress_bar_runs_to_whichever_ends_the_run_first(tmp_path, capsys)
     train(cfg, str(tmp_path / "r"), progress=True, final_eval=False)
     err = capsys.readouterr().err
     assert "100%" in err and "it=1/1" in err, err
+
+
+def test_a_run_with_no_evaluation_games_writes_no_evaluation(tmp_path, capsys):
+    """train.eval_games = 0 (the reference and finetune configs): no eval_final.json/png of
+    0 games (it drew an empty chart headed 0.0% [0.0%, 100.0%]) and no held-out line."""
+    from ninepool_ti.cli import main
+
+    d = tmp_path / "r"
+    argv = ["train", "--config", str(SMOKE), "--run-dir", str(d), "--quiet", "--iterations", "1"]
+    sets = ["train.eval_games=0", "train.eval_every=1", "selfplay.games_per_iteration=2"]
+    assert main([*argv, *[x for s in sets for x in ("--set", s)]]) == 0
+    out = capsys.readouterr().out
+    assert "held-out" not in out and "1 iterations" in out
+    assert not list(d.glob("eval_*"))
+    assert "eval" not in json.loads((d / "summary.json").read_text())
+    assert main([*argv[:-1], "1", "--fresh", "--set", "selfplay.games_per_iteration=2"]) == 0
+    assert "held-out run-out" in capsys.readouterr().out and (d / "eval_final.png").exists()
