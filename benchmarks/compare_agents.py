@@ -106,13 +106,25 @@ def merge(args) -> list:
     repeat an earlier row's is the same player replayed (a second run's partner): kept once."""
     rows, key = [], None
     for path in args.merge:
-        with open(path) as f:
-            d = json.load(f)
+        try:
+            with open(path) as f:
+                d = json.load(f)
+        except (OSError, ValueError) as e:
+            raise SystemExit(f"{path}: cannot read it as JSON: {e}") from None
+        if isinstance(d, dict) and isinstance(d.get("evaluation"), dict):
+            d = d["evaluation"]  # a weights file's provenance JSON (learn.weights --eval)
+        if not isinstance(d, dict) or not {"games", "seed", "noise", "agents"} <= set(d):
+            raise SystemExit(f"{path}: not a compare_agents.py JSON (games, seed, noise, agents)")
         k = (d["games"], d["seed"], d["noise"])
         if key is not None and k != key:
             raise SystemExit(f"{path}: games/seed/noise {k} differ from {key}")
         key = k
         for r in d["agents"]:
+            if "run_out" not in r:
+                raise SystemExit(
+                    f"{path}: agent {r.get('agent')!r} has no game-by-game outcomes (run_out); "
+                    "--merge needs the JSONs compare_agents.py writes"
+                )
             same = (r.get("spec", r["agent"]), r["run_out"], r.get("pocketed"))
             if not any(
                 (q.get("spec", q["agent"]), q["run_out"], q.get("pocketed")) == same for q in rows

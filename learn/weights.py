@@ -136,9 +136,7 @@ def main(argv=None) -> int:
         if args.eval:
             with open(args.eval) as f:
                 ev = json.load(f)
-            for row in ev.get("agents", []):  # the per-game outcomes stay in the JSON
-                row.pop("run_out", None)
-            prov["evaluation"] = ev
+            prov["evaluation"] = ev  # per-game outcomes included: compare_agents --merge reads it
         prov = export(args.checkpoint, args.out, prov)
     except (ConfigError, OSError, ValueError) as e:
         print(f"error: {e}", file=sys.stderr)

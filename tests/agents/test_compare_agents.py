@@ -68,3 +68,30 @@ def test_merged_runs_must_share_games_seed_and_noise(tmp_path):
     with pytest.raises(SystemExit, match="differ"):
         merge(args)
     assert math.isnan(__import__("compare_agents").ratio_ci([0, 0], [0, 0])[0])
+
+
+def test_merge_reads_a_weights_json_and_refuses_what_it_cannot_pair(tmp_path):
+    """--merge takes the provenance JSON of a weights file (its evaluation), and a JSON with
+    no game-by-game outcomes, a foreign JSON or a missing file is one line, not a traceback."""
+    import json
+    import types
+
+    from compare_agents import merge
+
+    row = {"agent": "rl", "run_out": [True, False], "pocketed": [9, 1]}
+    ev = {"games": 2, "seed": 7, "noise": "fastfiz", "agents": [row]}
+    (tmp_path / "w.json").write_text(json.dumps({"commit": "x", "evaluation": ev}))
+    mcts = dict(ev, agents=[dict(row, agent="mcts", run_out=[False, False])])
+    (tmp_path / "m.json").write_text(json.dumps(mcts))
+    args = types.SimpleNamespace(merge=[str(tmp_path / "w.json"), str(tmp_path / "m.json")])
+    assert [r["agent"] for r in merge(args)] == ["rl", "mcts"]
+    slim = dict(ev, agents=[{"agent": "rl", "pocketed": [9, 1]}])
+    (tmp_path / "s.json").write_text(json.dumps({"evaluation": slim}))
+    (tmp_path / "x.json").write_text("[1, 2]")
+    for name, message in [
+        ("s.json", "has no game-by-game outcomes"),
+        ("x.json", "not a compare_agents.py JSON"),
+        ("none.json", "cannot read it as JSON"),
+    ]:
+        with pytest.raises(SystemExit, match=message):
+            merge(types.SimpleNamespace(merge=[str(tmp_path / "m.json"), str(tmp_path / name)]))

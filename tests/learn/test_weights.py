@@ -36,7 +36,7 @@ def test_exported_weights_hold_the_checkpoints_net_and_play_the_same_games(ckpt,
     assert os.stat(out).st_mode & 0o044 == 0o044  # readable by others
     prov = json.loads((tmp_path / "w.json").read_text())
     assert prov["commit"] == "abc" and prov["adam_steps"] > 0
-    assert "run_out" not in prov["evaluation"]["agents"][0]  # per-game lists stay out
+    assert prov["evaluation"]["agents"][0]["run_out"] == [True, False]  # pairable: --merge
     # Recording an evaluation again leaves the weights file byte for byte the same.
     before = out.read_bytes()
     assert weights.main([str(ckpt), str(out), "--commit", "abc"]) == 0
