@@ -82,7 +82,7 @@ def _break_draws(rng: np.random.Generator, table: Table):
 def break_setups(keys, table: Table):
     """``break_setup(np.random.default_rng(key), table)`` for every key, as arrays (the same
     draws, the same numbers): (balls [n, 10, 2], on_table [n, 10], actions [n, 5]). The
-    batched environment's resets; a state object per break cost as much as its simulation."""
+    batched environment's resets (a GameState per break took ~20% of a step of 1,024 tables)."""
     R = DEFAULT.ball.R
     keys = list(keys)
     n = len(keys)
