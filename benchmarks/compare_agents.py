@@ -125,15 +125,17 @@ def merge(args) -> list:
                     f"{path}: agent {r.get('agent')!r} has no game-by-game outcomes (run_out); "
                     "--merge needs the JSONs compare_agents.py writes"
                 )
-            same = (r.get("spec", r["agent"]), r["run_out"], r.get("pocketed"))
-            if not any(
-                (q.get("spec", q["agent"]), q["run_out"], q.get("pocketed")) == same for q in rows
-            ):
+            if not any(_player(q) == _player(r) for q in rows):
                 rows.append(r)
     args.games, args.seed, args.noise = key
     if len(rows) < 2:
         raise SystemExit("the JSONs hold fewer than two agents")
     return rows
+
+
+def _player(row: dict) -> tuple:
+    """What makes two rows the same player: its spec and its game-by-game outcomes."""
+    return row.get("spec", row["agent"]), row["run_out"], row.get("pocketed")
 
 
 def play(args) -> list:
