@@ -25,7 +25,7 @@ import numpy as np
 import yaml
 
 from learn.learner import LearnerConfig, atomic_write
-from learn.nets import NetConfig
+from learn.nets import Q_RESIDUAL_FORMS, NetConfig
 from ninepool_ti import ConfigError, get_noise
 from ninepool_ti.game.features import N_PLANES, H, W
 from ninepool_ti.io import read_text
@@ -150,7 +150,10 @@ SECTIONS = {
 }
 
 
-CHOICES = {"train": {"backend": ("local", "ray"), "device": ("auto", "cpu", "cuda")}}
+CHOICES = {
+    "net": {"q_residual_form": Q_RESIDUAL_FORMS},
+    "train": {"backend": ("local", "ray"), "device": ("auto", "cpu", "cuda")},
+}
 
 
 def _at_least(lo):

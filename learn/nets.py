@@ -39,6 +39,10 @@ from ninepool_ti.game import default_micros as _default_micros
 
 N_MICRO = 5
 
+Q_RESIDUAL_FORMS = ("clamp", "logit")
+# The logit form's prior is kept off +-1, where atanh is infinite: atanh(0.999) = 3.8.
+_PRIOR_MAX = 0.999
+
 _TUPLE_FIELDS = ("channels", "kernels", "strides", "micro_low", "micro_high", "residual_scale")
 
 
@@ -75,7 +79,14 @@ class NetConfig:
     pure-search player's heuristic, 2 erf(tol / (sigma sqrt 2)) - 1); the net learns the
     correction (our addition: an untrained net plays like ``mcts``)."""
     q_residual_scale: float = 1.0
-    """Residual mode: the largest correction of Q."""
+    """Residual mode: the largest correction of Q ("clamp"), the factor on z ("logit")."""
+    q_residual_form: str = "clamp"
+    """Residual mode's form. "clamp" (the first, kept for the files written with it): Q =
+    clip(prior + tanh(z) * scale, -1, 1). "logit": Q = tanh(atanh(prior) + z * scale), the
+    prior clipped to +-0.999 first. Under noise the targets sit near -0.8 while the prior
+    spans [-1, 1]: the clamp form then learns tanh(z) -> -1, where tanh and the clip both
+    pass no gradient and Q is the prior minus 1 clipped at -1 for ever (docs/learning.md);
+    the logit form keeps a gradient everywhere inside (-1, 1)."""
     q_prior_sigma_deg: float = 0.15
     """Aim spread (deg) of the heuristic prior (0.1 exact, 0.3 under fastfiz noise)."""
     head_init_scale: float = 1e-3
@@ -97,6 +108,11 @@ class NetConfig:
             raise ValueError("NetConfig.micro_high must be >= micro_low in every dimension")
         if any(s < 0 for s in self.residual_scale):
             raise ValueError("NetConfig.residual_scale must be >= 0")
+        if self.q_residual_form not in Q_RESIDUAL_FORMS:
+            raise ValueError(
+                f"NetConfig.q_residual_form must be one of {list(Q_RESIDUAL_FORMS)}, "
+                f"not {self.q_residual_form!r}"
+            )
 
     def to_dict(self) -> dict:
         """Plain dict (lists for tuples), e.g. for a checkpoint or a YAML file."""
@@ -215,6 +231,9 @@ class QPiNet(nn.Module):
         if q_prior is None:
             raise ValueError("a q_residual QPiNet needs q_prior [B]")
         prior = q_prior.to(dtype=z.dtype, device=z.device)
+        if self.cfg.q_residual_form == "logit":
+            base = torch.atanh(torch.clamp(prior, -_PRIOR_MAX, _PRIOR_MAX))
+            return torch.tanh(base + z * self.cfg.q_residual_scale)
         return torch.clamp(prior + torch.tanh(z) * self.cfg.q_residual_scale, -1.0, 1.0)
 
     def pi_from(self, h: torch.Tensor, default_micro: Optional[torch.Tensor]) -> torch.Tensor:

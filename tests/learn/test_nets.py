@@ -167,6 +167,40 @@ def test_q_residual_starts_at_the_heuristic_prior_and_stays_in_range():
         net.value(x)
 
 
+def test_logit_q_residual_keeps_a_gradient_where_the_clamp_form_has_none():
+    """Targets below the prior (-0.8 under noise against a prior near 1): the clamp form's
+    step drives tanh(z) to -1 and then passes no gradient, the logit form keeps learning."""
+    import torch
+
+    from learn.nets import build_net, prior_q
+    from ninepool_ti.game.omega.geometry import Macro
+
+    easy = Macro("direct", 0, 0.0, 0.0, 0.3, 0.3, 40.0, np.zeros((2, 2)), 1)
+    hard = Macro("bank", 0, 0.0, 0.0, 1.0, 1.5, 3000.0, np.zeros((2, 2)), 1)
+    prior = torch.from_numpy(prior_q([easy, hard], 0.15))
+    x = torch.rand(2, 10, 125, 62)
+    nets = {}
+    for form in ("clamp", "logit"):
+        torch.manual_seed(0)
+        net = build_net(channels=(4, 4, 4, 4, 4, 4), dense=8, q_residual=True, q_residual_form=form)
+        assert torch.allclose(net.value(x, prior), prior, atol=1e-2)  # both start at the prior
+        with torch.no_grad():
+            net.q_head.bias.fill_(-6.0)  # where the clamp form ends after many such steps
+        q = net.value(x, prior)
+        ((q - torch.tensor([0.5, -0.5])) ** 2).sum().backward()
+        nets[form] = (q.detach(), float(net.q_head.bias.grad.abs().sum()))
+    q_clamp, g_clamp = nets["clamp"]
+    q_logit, g_logit = nets["logit"]
+    # The clamp form: Q is the prior minus 1, clipped, and no gradient leads back.
+    assert torch.allclose(q_clamp, torch.clamp(prior - 1.0, -1.0, 1.0), atol=1e-4)
+    assert g_clamp < 1e-3
+    # The logit form: inside (-1, 1), still ordered by the prior, still learning.
+    assert ((q_logit > -1.0) & (q_logit < 1.0)).all() and q_logit[0] > q_logit[1]
+    assert g_logit > 1e-2
+    with pytest.raises(ValueError, match="q_residual_form"):
+        build_net(q_residual=True, q_residual_form="affine")
+
+
 def test_kalman_trend_follows_a_noisy_decay_and_finds_convergence():
     from learn.plots import convergence_step, kalman_trend
 
