@@ -37,14 +37,29 @@ from ninepool_ti.io import plot_hist
 from ninepool_ti.physics import is_noisy
 
 
+def _q_form(cfg) -> str:
+    return cfg.q_residual_form if cfg.q_residual else "plain"
+
+
 def init_net(net: torch.nn.Module, path: str) -> dict:
     """Load the parameters of ``path`` (a checkpoint, a weights file or "shipped") into
     ``net``; {"path", "sha256"} of the file. A missing file or a network of another shape is
-    a one-line ConfigError."""
+    a one-line ConfigError. Where the file's Q head has another form than the config's
+    (``net.q_residual``, ``net.q_residual_form``), its parameters mean something else there:
+    the Q head keeps its fresh init (Q starts at the prior) and the returned dict says so
+    under "q_head"."""
     path = weights.DEFAULT if path == "shipped" else path
     src, _ = load_player(path)
+    state = src.state_dict()
+    info = {}
+    if _q_form(src.cfg) != _q_form(net.cfg):
+        state = {k: v for k, v in state.items() if not k.startswith("q_head.")}
+        state.update({k: v for k, v in net.state_dict().items() if k.startswith("q_head.")})
+        info["q_head"] = (
+            f"not loaded: the file's Q is {_q_form(src.cfg)!r}, this config's {_q_form(net.cfg)!r}"
+        )
     try:
-        net.load_state_dict(src.state_dict())
+        net.load_state_dict(state)
     except RuntimeError:
         raise ConfigError(
             f"train.init_from: {path} holds a network of another shape than this config's net"
@@ -52,7 +67,7 @@ def init_net(net: torch.nn.Module, path: str) -> dict:
     h = hashlib.sha256()
     with open(path, "rb") as f:
         h.update(f.read())
-    return {"path": os.path.abspath(path), "sha256": h.hexdigest()}
+    return {"path": os.path.abspath(path), "sha256": h.hexdigest(), **info}
 
 
 def _device(name: str) -> str:

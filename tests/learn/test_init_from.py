@@ -76,6 +76,22 @@ def test_shipped_names_the_weights_that_ship_with_the_package(tmp_path):
     assert run.init["path"] == weights.DEFAULT
 
 
+def test_a_q_head_of_another_form_is_not_loaded(source, tmp_path):
+    """The smoke run's Q is plain tanh; a config with the logit residual Q keeps the trunk
+    and pi of the file and its own fresh Q head, and records why."""
+    want = _params(load_player(str(source))[0])
+    cfg = _cfg(f"train.init_from={source}", "net.q_residual=true", "net.q_residual_form=logit")
+    fresh = _params(
+        Run(_cfg("net.q_residual=true", "net.q_residual_form=logit"), str(tmp_path / "f")).net
+    )
+    run = Run(cfg, str(tmp_path / "ft"))
+    got = _params(run.net)
+    assert all(torch.equal(got[k], want[k]) for k in got if not k.startswith("q_head."))
+    assert all(torch.equal(got[k], fresh[k]) for k in got if k.startswith("q_head."))
+    assert not torch.equal(got["q_head.weight"], want["q_head.weight"])
+    assert run.init["q_head"] == "not loaded: the file's Q is 'plain', this config's 'logit'"
+
+
 @pytest.mark.parametrize(
     "value, message",
     [
