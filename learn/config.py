@@ -24,7 +24,7 @@ from dataclasses import dataclass, field
 import numpy as np
 import yaml
 
-from learn.learner import LearnerConfig, atomic_write
+from learn.learner import BOOTSTRAPS, LearnerConfig, atomic_write
 from learn.nets import Q_RESIDUAL_FORMS, NetConfig
 from ninepool_ti import ConfigError, get_noise
 from ninepool_ti.game.features import N_PLANES, H, W
@@ -152,6 +152,7 @@ SECTIONS = {
 
 CHOICES = {
     "net": {"q_residual_form": Q_RESIDUAL_FORMS},
+    "learner": {"bootstrap": BOOTSTRAPS},
     "train": {"backend": ("local", "ray"), "device": ("auto", "cpu", "cuda")},
 }
 

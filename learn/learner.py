@@ -45,6 +45,7 @@ from ninepool_ti.game.features import N_PLANES, P_PATH, H, W, features, pair_pla
 from ninepool_ti.physics import Table, make_table
 
 CHECKPOINT_FORMAT = "ninepool-learner-1"
+BOOTSTRAPS = ("net", "prior")
 
 
 @dataclass
@@ -68,9 +69,19 @@ class LearnerConfig:
     """Max global L2 norm of the gradients, None = no clipping (the paper clips nothing)."""
     max_next_macros: int = 8
     """Size cap of Omega(s_{t+1}) in the bootstrap max (the easiest macros are kept)."""
+    bootstrap: str = "net"
+    """What values s_{t+1}: "net" max_A' Q_boot(s_{t+1}, A') (the paper); "prior" max_A' of
+    the heuristic prior (``net.q_prior_sigma_deg``), a fixed value that does not pass
+    through the net, so Q learns the one-step lookahead r + gamma max prior(s') and cannot
+    drift with its own bootstrap (docs/learning.md: under noise the "net" bootstrap drifts
+    down to Q ~ -1 on every macro)."""
 
     def __post_init__(self) -> None:
         self.betas = tuple(self.betas)
+        if self.bootstrap not in BOOTSTRAPS:
+            raise ValueError(
+                f"LearnerConfig.bootstrap must be one of {list(BOOTSTRAPS)}, not {self.bootstrap!r}"
+            )
         if self.target_update < 0:
             raise ValueError("LearnerConfig.target_update must be >= 0")
         if self.max_next_macros < 1:
@@ -153,7 +164,11 @@ class Learner:
         )
         counts = np.array([len(o) for o in omega])
         boot[live[counts > 0]] = True
-        if counts.sum() > 0:
+        if counts.sum() > 0 and self.cfg.bootstrap == "prior":
+            sigma = self.net.cfg.q_prior_sigma_deg
+            best = [float(prior_q(o, sigma).max()) for o, n in zip(omega, counts) if n]
+            v[torch.from_numpy(live[counts > 0])] = torch.tensor(best, dtype=v.dtype).to(v.device)
+        elif counts.sum() > 0:
             # Each next state's planes once, each (s', A') pair's path plane once.
             planes, paths, prow, si = pair_planes(
                 batch.next_balls[live], batch.next_on_table[live], omega, self.table

@@ -156,6 +156,32 @@ def test_targets_bootstrap_only_from_live_states_with_macros():
     np.testing.assert_allclose(lrn0.compute_targets(batch).numpy(), online, atol=1e-5)
 
 
+def test_the_prior_bootstrap_values_s_prime_by_the_heuristic_not_the_net():
+    from learn.nets import prior_q
+
+    torch.manual_seed(3)
+    batch = simple_batch(12, seed=3, terminal_every=3, empty_every=3)
+    cfg = LearnerConfig(target_update=0, max_next_macros=3, bootstrap="prior")
+    lrn = Learner(build_net(TINY), cfg, TABLE)
+    with torch.no_grad():  # Q well away from the prior: the targets must not see it
+        lrn.net.q_head.weight.normal_(0, 0.3)
+    y = lrn.compute_targets(batch).numpy()
+    want = batch.reward.astype(np.float64).copy()
+    for i in range(len(batch)):
+        if batch.terminal[i]:
+            continue
+        b, o = batch.next_balls[i : i + 1], batch.next_on_table[i : i + 1]
+        om = macros_batch(b, o, TABLE, max_per_state=3)
+        if om[0]:
+            want[i] += cfg.gamma * float(prior_q(om[0], lrn.net.cfg.q_prior_sigma_deg).max())
+    boot = ~batch.terminal & batch.next_on_table[:, 1:].any(1)
+    assert boot.any()
+    np.testing.assert_allclose(y, want, atol=1e-6)
+    assert np.max(np.abs(y[boot] - manual_targets(lrn, batch, lrn.net)[boot])) > 1e-3
+    with pytest.raises(ValueError, match="bootstrap"):
+        LearnerConfig(bootstrap="mc")
+
+
 def test_target_net_refreshed_exactly_every_target_update_steps():
     torch.manual_seed(4)
     batch = simple_batch(8, seed=4, terminal_every=1)  # all terminal: fast steps

@@ -143,6 +143,7 @@ def test_spawned_workers_play_the_same_games_as_the_trainer(tmp_path):
         (["--set", "train.backend=spark"], "train.backend must be one of"),
         (["--set", "train.device=gpu"], "train.device must be one of"),
         (["--set", "net.q_residual_form=affine"], "net.q_residual_form must be one of"),
+        (["--set", "learner.bootstrap=mc"], "learner.bootstrap must be one of"),
     ],
 )
 def test_train_cli_names_a_bad_backend_setting(tmp_path, capsys, extra, message):
