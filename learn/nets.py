@@ -40,6 +40,8 @@ from ninepool_ti.game import default_micros as _default_micros
 N_MICRO = 5
 
 Q_RESIDUAL_FORMS = ("clamp", "logit")
+# The parameters that belong to Q alone (name prefixes in a state dict).
+Q_PARAMS = ("q_head.", "q_prior_scale")
 # The logit form's prior is kept off +-1, where atanh is infinite: atanh(0.999) = 3.8.
 _PRIOR_MAX = 0.999
 
@@ -82,11 +84,12 @@ class NetConfig:
     """Residual mode: the largest correction of Q ("clamp"), the factor on z ("logit")."""
     q_residual_form: str = "clamp"
     """Residual mode's form. "clamp" (the first, kept for the files written with it): Q =
-    clip(prior + tanh(z) * scale, -1, 1). "logit": Q = tanh(atanh(prior) + z * scale), the
-    prior clipped to +-0.999 first. Under noise the targets sit near -0.8 while the prior
-    spans [-1, 1]: the clamp form then learns tanh(z) -> -1, where tanh and the clip both
-    pass no gradient and Q is the prior minus 1 clipped at -1 for ever (docs/learning.md);
-    the logit form keeps a gradient everywhere inside (-1, 1)."""
+    clip(prior + tanh(z) * scale, -1, 1). "logit": Q = tanh(w atanh(prior) + z * scale),
+    the prior clipped to +-0.999 first, w a learned scalar starting at 1. Under noise the
+    targets sit near -0.8 while the prior spans [-1, 1]: the clamp form then learns
+    tanh(z) -> -1, where tanh and the clip both pass no gradient, and Q is the prior minus 1
+    clipped at -1 for ever (docs/learning.md); the logit form keeps a gradient everywhere
+    inside (-1, 1), and w lets it shrink the prior, which is far surer than noisy outcomes."""
     q_prior_sigma_deg: float = 0.15
     """Aim spread (deg) of the heuristic prior (0.1 exact, 0.3 under fastfiz noise)."""
     head_init_scale: float = 1e-3
@@ -161,6 +164,11 @@ class QPiNet(nn.Module):
         self.dense = nn.Linear(cfg.flat_size, cfg.dense)
         self.q_head = nn.Linear(cfg.dense, 1)
         self.pi_head = nn.Linear(cfg.dense, N_MICRO)
+        if cfg.q_residual and cfg.q_residual_form == "logit":
+            # How much of the prior's logit Q keeps (learned; 1 at the start): the prior is
+            # far surer than noisy outcomes are, and z alone, read from the planes, cannot
+            # shrink it (it does not see the prior).
+            self.q_prior_scale = nn.Parameter(torch.ones(()))
         with torch.no_grad():
             for head in (self.q_head, self.pi_head):
                 head.weight.mul_(cfg.head_init_scale)
@@ -175,6 +183,13 @@ class QPiNet(nn.Module):
             torch.tensor(cfg.residual_scale, dtype=torch.float32),
             persistent=False,
         )
+
+    def _load_from_state_dict(self, state_dict, prefix, *args, **kwargs):
+        # Logit-form files written before the prior's scale was learned meant a scale of 1.
+        key = prefix + "q_prior_scale"
+        if hasattr(self, "q_prior_scale") and key not in state_dict:
+            state_dict[key] = torch.ones(())
+        super()._load_from_state_dict(state_dict, prefix, *args, **kwargs)
 
     def _check(self, x: torch.Tensor) -> None:
         cfg = self.cfg
@@ -233,7 +248,7 @@ class QPiNet(nn.Module):
         prior = q_prior.to(dtype=z.dtype, device=z.device)
         if self.cfg.q_residual_form == "logit":
             base = torch.atanh(torch.clamp(prior, -_PRIOR_MAX, _PRIOR_MAX))
-            return torch.tanh(base + z * self.cfg.q_residual_scale)
+            return torch.tanh(self.q_prior_scale * base + z * self.cfg.q_residual_scale)
         return torch.clamp(prior + torch.tanh(z) * self.cfg.q_residual_scale, -1.0, 1.0)
 
     def pi_from(self, h: torch.Tensor, default_micro: Optional[torch.Tensor]) -> torch.Tensor:

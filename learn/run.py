@@ -28,7 +28,7 @@ from learn import config as C
 from learn import weights
 from learn.agent import RLAgent, load_player
 from learn.learner import Learner, atomic_write, read_checkpoint
-from learn.nets import build_net
+from learn.nets import Q_PARAMS, build_net
 from learn.plots import plot_run
 from learn.replay_buffer import ReplayBuffer
 from learn.selfplay import SelfPlay
@@ -53,8 +53,8 @@ def init_net(net: torch.nn.Module, path: str) -> dict:
     state = src.state_dict()
     info = {}
     if _q_form(src.cfg) != _q_form(net.cfg):
-        state = {k: v for k, v in state.items() if not k.startswith("q_head.")}
-        state.update({k: v for k, v in net.state_dict().items() if k.startswith("q_head.")})
+        state = {k: v for k, v in state.items() if not k.startswith(Q_PARAMS)}
+        state.update({k: v for k, v in net.state_dict().items() if k.startswith(Q_PARAMS)})
         info["q_head"] = (
             f"not loaded: the file's Q is {_q_form(src.cfg)!r}, this config's {_q_form(net.cfg)!r}"
         )

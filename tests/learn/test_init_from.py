@@ -13,6 +13,7 @@ from learn import config as C
 from learn import weights
 from learn.agent import load_player
 from learn.learner import read_checkpoint
+from learn.nets import Q_PARAMS
 from learn.run import Run
 from learn.train import train
 from ninepool_ti import ConfigError
@@ -86,8 +87,9 @@ def test_a_q_head_of_another_form_is_not_loaded(source, tmp_path):
     )
     run = Run(cfg, str(tmp_path / "ft"))
     got = _params(run.net)
-    assert all(torch.equal(got[k], want[k]) for k in got if not k.startswith("q_head."))
-    assert all(torch.equal(got[k], fresh[k]) for k in got if k.startswith("q_head."))
+    assert all(torch.equal(got[k], want[k]) for k in got if not k.startswith(Q_PARAMS))
+    assert all(torch.equal(got[k], fresh[k]) for k in got if k.startswith(Q_PARAMS))
+    assert "q_prior_scale" in got and "q_prior_scale" not in want
     assert not torch.equal(got["q_head.weight"], want["q_head.weight"])
     assert run.init["q_head"] == "not loaded: the file's Q is 'plain', this config's 'logit'"
 

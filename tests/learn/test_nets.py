@@ -201,6 +201,27 @@ def test_logit_q_residual_keeps_a_gradient_where_the_clamp_form_has_none():
         build_net(q_residual=True, q_residual_form="affine")
 
 
+def test_logit_q_learns_how_much_of_the_prior_to_keep():
+    """w in tanh(w atanh(prior) + z) starts at 1, is trained, and a logit-form state dict
+    written without it loads as w = 1 (what it meant)."""
+    import torch
+
+    from learn.nets import build_net
+
+    cfg = dict(channels=(4, 4, 4, 4, 4, 4), dense=8, q_residual=True, q_residual_form="logit")
+    net = build_net(**cfg)
+    assert float(net.q_prior_scale) == 1.0 and net.q_prior_scale.requires_grad
+    x, prior = torch.rand(4, 10, 125, 62), torch.tensor([0.99, 0.5, -0.5, -0.99])
+    (net.value(x, prior) ** 2).sum().backward()  # Q -> 0 asks for a smaller w
+    assert float(net.q_prior_scale.grad) > 0
+    old = {k: v for k, v in net.state_dict().items() if k != "q_prior_scale"}
+    with torch.no_grad():
+        net.q_prior_scale.fill_(0.3)
+    net.load_state_dict(old)
+    assert float(net.q_prior_scale) == 1.0
+    assert not hasattr(build_net(**{**cfg, "q_residual_form": "clamp"}), "q_prior_scale")
+
+
 def test_kalman_trend_follows_a_noisy_decay_and_finds_convergence():
     from learn.plots import convergence_step, kalman_trend
 
