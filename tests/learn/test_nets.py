@@ -210,7 +210,7 @@ def test_logit_q_learns_how_much_of_the_prior_to_keep():
 
     cfg = dict(channels=(4, 4, 4, 4, 4, 4), dense=8, q_residual=True, q_residual_form="logit")
     net = build_net(**cfg)
-    assert float(net.q_prior_scale) == 1.0 and net.q_prior_scale.requires_grad
+    assert net.q_prior_scale.item() == 1.0 and net.q_prior_scale.requires_grad
     x, prior = torch.rand(4, 10, 125, 62), torch.tensor([0.99, 0.5, -0.5, -0.99])
     (net.value(x, prior) ** 2).sum().backward()  # Q -> 0 asks for a smaller w
     assert float(net.q_prior_scale.grad) > 0
@@ -218,7 +218,7 @@ def test_logit_q_learns_how_much_of_the_prior_to_keep():
     with torch.no_grad():
         net.q_prior_scale.fill_(0.3)
     net.load_state_dict(old)
-    assert float(net.q_prior_scale) == 1.0
+    assert net.q_prior_scale.item() == 1.0
     assert not hasattr(build_net(**{**cfg, "q_residual_form": "clamp"}), "q_prior_scale")
 
 
