@@ -46,8 +46,8 @@ def init_net(net: torch.nn.Module, path: str) -> dict:
     ``net``; {"path", "sha256"} of the file. A missing file or a network of another shape is
     a one-line ConfigError. Where the file's Q head has another form than the config's
     (``net.q_residual``, ``net.q_residual_form``), its parameters mean something else there:
-    the Q head keeps its fresh init (Q starts at the prior) and the returned dict says so
-    under "q_head"."""
+    the Q head keeps its fresh init (a residual Q starts at the prior) and the returned dict
+    says so under "q_head"."""
     path = weights.DEFAULT if path == "shipped" else path
     src, _ = load_player(path)
     state = src.state_dict()
