@@ -164,32 +164,32 @@ class Learner:
         )
         counts = np.array([len(o) for o in omega])
         boot[live[counts > 0]] = True
-        if counts.sum() > 0 and self.cfg.bootstrap == "prior":
+        if counts.sum() > 0:
+            flat = [m for o in omega for m in o]
             sigma = self.net.cfg.q_prior_sigma_deg
-            best = [float(prior_q(o, sigma).max()) for o, n in zip(omega, counts) if n]
-            v[torch.from_numpy(live[counts > 0])] = torch.tensor(best, dtype=v.dtype).to(v.device)
-        elif counts.sum() > 0:
-            # Each next state's planes once, each (s', A') pair's path plane once.
-            planes, paths, prow, si = pair_planes(
-                batch.next_balls[live], batch.next_on_table[live], omega, self.table
-            )
             prior = None
-            if self.net.cfg.q_residual:
-                flat = [m for o in omega for m in o]
-                prior = torch.from_numpy(prior_q(flat, self.net.cfg.q_prior_sigma_deg))
-            boot_net = self.bootstrap_net()
-            h = boot_net.trunk_pairs(
-                torch.from_numpy(planes).to(self.device),
-                torch.from_numpy(paths).to(self.device),
-                torch.from_numpy(prow).to(self.device),
-                P_PATH,
-            )
-            q = boot_net.q_from(h, prior)
+            if self.net.cfg.q_residual or self.cfg.bootstrap == "prior":
+                prior = torch.from_numpy(prior_q(flat, sigma)).to(self.device)
+            if self.cfg.bootstrap == "prior":  # no planes, no forward pass
+                q, si = prior, np.repeat(np.arange(len(omega)), counts)
+            else:
+                # Each next state's planes once, each (s', A') pair's path plane once.
+                planes, paths, prow, si = pair_planes(
+                    batch.next_balls[live], batch.next_on_table[live], omega, self.table
+                )
+                boot_net = self.bootstrap_net()
+                h = boot_net.trunk_pairs(
+                    torch.from_numpy(planes).to(self.device),
+                    torch.from_numpy(paths).to(self.device),
+                    torch.from_numpy(prow).to(self.device),
+                    P_PATH,
+                )
+                q = boot_net.q_from(h, prior)
             rows = torch.from_numpy(live[si]).to(self.device)
             best = torch.full((B,), -torch.inf, dtype=q.dtype, device=self.device)
             best = best.scatter_reduce(0, rows, q, reduce="amax")
             mask = torch.from_numpy(boot).to(self.device)
-            v = torch.where(mask, best, v)
+            v = torch.where(mask, best.to(v.dtype), v)
         return v, torch.from_numpy(boot).to(self.device)
 
     @torch.no_grad()
