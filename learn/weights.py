@@ -8,6 +8,10 @@ beside it holds the same record plus the evaluation that measured it. ``ninepool
 
     python -m learn.weights runs/reference/ckpt.pt learn/weights/cpu_fastfiz.pt \\
         --eval runs/reference/compare.json --commit $(git rev-parse --short HEAD)
+
+A weights file can also be derived from another: ``--q-head prior`` zeroes the Q head, so the
+file plays with its learned pi and the heuristic Q prior (how the shipped file was made from
+the reference run's weights, whose learned Q had died; docs/learning.md).
 """
 
 from __future__ import annotations
@@ -42,31 +46,88 @@ def _digest(state: dict) -> str:
     return h.hexdigest()
 
 
-def export(checkpoint: str, out: str, provenance: dict) -> dict:
-    """Write the weights file ``out`` from a training checkpoint; returns its provenance
-    (``provenance`` plus the run's counters and the parameters' SHA-256)."""
-    ck = read_checkpoint(checkpoint)
-    # Contiguous copies: the file does not depend on the layout the net computes in (its
-    # convolutions are channels-last).
-    state = {k: v.float().contiguous() for k, v in ck["learner"]["net"].items()}
+#: What ``export`` may do to the Q head: keep it, or zero it so Q(s, A) is the heuristic prior.
+Q_HEADS = ("keep", "prior")
+
+
+def _source(path: str) -> dict:
+    """What a weights file is made from, read from a training checkpoint or another weights
+    file: the parameters, their configs, the Adam steps and the run's counters (a weights file
+    passes on its own record, and says which file it came from)."""
+    payload = read_if_weights(path)
+    if payload is not None:
+        prov = payload["provenance"]
+        return {
+            "net": payload["net"],
+            "net_config": payload["net_config"],
+            "config": payload["config"],
+            "adam_steps": int(prov.get("adam_steps", 0)),
+            "counters": dict(prov.get("counters", {})),
+            "derived_from": {k: prov[k] for k in ("sha256", "commit", "note") if k in prov},
+        }
+    ck = read_checkpoint(path)
     counters = dict(ck["extra"].get("counters", {}))
     replay = ck["extra"].get("replay") or {}
     if "total_added" in replay:
         counters["tuples"] = int(replay["total_added"])
+    return {
+        "net": ck["learner"]["net"],
+        "net_config": ck["net_config"],
+        "config": ck["extra"]["config"],
+        "adam_steps": int(ck["learner"]["steps"]),
+        "counters": counters,
+    }
+
+
+def _prior_q(state: dict, net_config: dict, path: str) -> dict:
+    """``state`` with the Q head zeroed (and the logit form's prior scale at 1), so the net's
+    Q(s, A) is exactly the heuristic prior it is a residual around; pi is untouched."""
+    if not net_config.get("q_residual"):
+        raise ConfigError(
+            f"{path}: --q-head prior needs a residual Q (net.q_residual: true); this net's Q "
+            "has no prior to fall back to"
+        )
+    out = {}
+    for k, v in state.items():
+        if k.startswith("q_head."):
+            v = torch.zeros_like(v)
+        elif k == "q_prior_scale":
+            v = torch.ones_like(v)
+        out[k] = v
+    return out
+
+
+def export(checkpoint: str, out: str, provenance: dict, q_head: str = "keep") -> dict:
+    """Write the weights file ``out`` from a training checkpoint (or another weights file);
+    returns its provenance (``provenance`` plus the run's counters and the parameters'
+    SHA-256). ``q_head="prior"`` zeroes the Q head, so the file plays with the learned pi and
+    the heuristic Q prior (docs/learning.md: a learned Q that died)."""
+    if q_head not in Q_HEADS:
+        raise ConfigError(f"q_head must be one of {', '.join(Q_HEADS)}, not {q_head!r}")
+    src = _source(checkpoint)
+    # Contiguous copies: the file does not depend on the layout the net computes in (its
+    # convolutions are channels-last).
+    state = {k: v.float().contiguous() for k, v in src["net"].items()}
+    if q_head == "prior":
+        state = _prior_q(state, src["net_config"], checkpoint)
     prov = {
         **provenance,
         "checkpoint": os.path.basename(checkpoint),
-        "adam_steps": int(ck["learner"]["steps"]),
-        "counters": counters,
+        "adam_steps": src["adam_steps"],
+        "counters": src["counters"],
         "sha256": _digest(state),
     }
+    if "derived_from" in src:
+        prov["derived_from"] = src["derived_from"]
+    if q_head != "keep":
+        prov["q_head"] = q_head
     # The evaluation goes in the JSON beside the file only, so recording a new one (export
     # again with --eval) leaves the weights file byte for byte the same.
     payload = {
         "format": WEIGHTS_FORMAT,
         "net": state,
-        "net_config": ck["net_config"],
-        "config": ck["extra"]["config"],
+        "net_config": src["net_config"],
+        "config": src["config"],
         "provenance": {k: v for k, v in prov.items() if k != "evaluation"},
     }
     buf = io.BytesIO()
@@ -125,11 +186,18 @@ def main(argv=None) -> int:
         prog="python -m learn.weights",
         description="write a weights file (what `--agent rl` loads) from a training checkpoint",
     )
-    ap.add_argument("checkpoint", help="runs/NAME/ckpt.pt")
+    ap.add_argument("checkpoint", help="runs/NAME/ckpt.pt, or a weights file to derive from")
     ap.add_argument("out", help="the weights file to write (.pt)")
     ap.add_argument("--eval", help="a benchmarks/compare_agents.py JSON to record")
     ap.add_argument("--commit", default="", help="the commit the run was trained at")
     ap.add_argument("--note", default="", help="a free-text line for the provenance")
+    ap.add_argument(
+        "--q-head",
+        choices=Q_HEADS,
+        default="keep",
+        help="prior: zero the Q head, so the file plays with its learned pi and the heuristic "
+        "Q prior (needs a residual Q; the SHA-256 and provenance record it)",
+    )
     args = ap.parse_args(argv)
     try:
         prov = {"commit": args.commit, "note": args.note}
@@ -137,7 +205,7 @@ def main(argv=None) -> int:
             with open(args.eval) as f:
                 ev = json.load(f)
             prov["evaluation"] = ev  # per-game outcomes included: compare_agents --merge reads it
-        prov = export(args.checkpoint, args.out, prov)
+        prov = export(args.checkpoint, args.out, prov, q_head=args.q_head)
     except (ConfigError, OSError, ValueError) as e:
         print(f"error: {e}", file=sys.stderr)
         return 2

@@ -111,3 +111,34 @@ def test_rl_with_the_mcts_budget_searches_as_mcts_does():
     for bad, msg in (("budget=fast", "'budget' must be"), ("max_trials=-2", ">= -1")):
         with pytest.raises(ConfigError, match=msg):
             make_agent(f"rl:{bad}")
+
+
+def test_q_head_prior_derives_a_file_whose_q_is_the_prior_and_whose_pi_is_kept(ckpt, tmp_path):
+    # From a weights file (the shipped one, a residual Q): the Q head is zeroed, so Q(s, A)
+    # is exactly the heuristic prior for any trunk features; every other parameter is kept.
+    out = tmp_path / "pi.pt"
+    assert weights.main([weights.DEFAULT, str(out), "--q-head", "prior", "--commit", "x"]) == 0
+    src, dst = weights.read(weights.DEFAULT), weights.read(str(out))
+    for name, v in src["net"].items():
+        if name.startswith("q_head."):
+            assert not dst["net"][name].any(), name
+        else:
+            assert torch.equal(v, dst["net"][name]), name
+    prov = json.loads((tmp_path / "pi.json").read_text())
+    assert prov["q_head"] == "prior" and prov["sha256"] != src["provenance"]["sha256"]
+    assert prov["derived_from"]["sha256"] == src["provenance"]["sha256"]
+    assert prov["counters"] == src["provenance"]["counters"]  # the run it came from
+    net, _ = load_player(str(out))
+    h = torch.randn(50, net.cfg.dense)
+    prior = torch.linspace(-0.99, 0.99, 50)
+    with torch.no_grad():
+        assert torch.allclose(net.q_from(h, prior), prior)
+        net_src, _ = load_player(weights.DEFAULT)
+        assert not torch.allclose(net_src.q_from(h, prior), prior)  # the head did something
+        assert torch.equal(
+            net.pi_from(h, torch.zeros(50, 5)), net_src.pi_from(h, torch.zeros(50, 5))
+        )
+    # A net without a residual Q has no prior to fall back to: refused, nothing written.
+    bad = tmp_path / "bad.pt"
+    assert weights.main([str(ckpt), str(bad), "--q-head", "prior"]) == 2
+    assert not bad.exists() and not (tmp_path / "bad.json").exists()
