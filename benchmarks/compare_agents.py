@@ -81,7 +81,11 @@ def main():
     ap.add_argument("--noise", default="fastfiz", help="none, fastfiz, fastfiz*0.5")
     ap.add_argument("--json")
     ap.add_argument("--png", help="the Fig. 6 distribution of balls in a row")
-    ap.add_argument("--labels", nargs="+", help="names for the agents in the table and figure")
+    ap.add_argument(
+        "--labels",
+        nargs="+",
+        help="names for the agents in the table and figure (with --merge: one per merged agent)",
+    )
     ap.add_argument(
         "--merge",
         nargs="+",
@@ -130,6 +134,14 @@ def merge(args) -> list:
     args.games, args.seed, args.noise = key
     if len(rows) < 2:
         raise SystemExit("the JSONs hold fewer than two agents")
+    labels = getattr(args, "labels", None)
+    if labels:
+        if len(labels) != len(rows):
+            names = ", ".join(r["agent"] for r in rows)
+            raise SystemExit(
+                f"give one label per merged agent: {len(rows)} ({names}), not {len(labels)}"
+            )
+        rows = [dict(r, agent=label) for r, label in zip(rows, labels)]
     return rows
 
 

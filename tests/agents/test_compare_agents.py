@@ -64,6 +64,13 @@ def test_merged_runs_must_share_games_seed_and_noise(tmp_path):
     )
     args.merge.append(str(tmp_path / "d.json"))
     assert [r["agent"] for r in merge(args)] == ["rl", "mcts", "rl"]
+    # --labels renames the merged agents, one label each, in order.
+    args.labels = ["a", "b", "c"]
+    assert [r["agent"] for r in merge(args)] == ["a", "b", "c"]
+    args.labels = ["a", "b"]
+    with pytest.raises(SystemExit, match="one label per merged agent: 3"):
+        merge(args)
+    args.labels = None
     args.merge.append(write("c.json", 8, "greedy"))
     with pytest.raises(SystemExit, match="differ"):
         merge(args)
