@@ -81,6 +81,9 @@ def test_rl_without_a_checkpoint_plays_the_shipped_weights():
     for key in ("commit", "adam_steps", "counters", "sha256"):
         assert key in prov, key
     assert prov["counters"]["games"] > 0 and prov["counters"]["tuples"] > 0
+    if prov.get("q_head") == "prior":  # derived: the record says where from, the head is zero
+        assert prov["derived_from"]["sha256"] != prov["sha256"]
+        assert all(not v.any() for k, v in payload["net"].items() if k.startswith("q_head."))
     # The JSON beside it: the same record plus the paired evaluation of these parameters.
     side = json.loads(Path(weights.DEFAULT).with_suffix(".json").read_text())
     assert side["sha256"] == prov["sha256"] and side["evaluation"]["games"] >= 500
@@ -114,11 +117,20 @@ def test_rl_with_the_mcts_budget_searches_as_mcts_does():
 
 
 def test_q_head_prior_derives_a_file_whose_q_is_the_prior_and_whose_pi_is_kept(ckpt, tmp_path):
-    # From a weights file (the shipped one, a residual Q): the Q head is zeroed, so Q(s, A)
-    # is exactly the heuristic prior for any trunk features; every other parameter is kept.
+    # From a weights file with a residual Q (the shipped one's net with a Q head that does
+    # something): the Q head is zeroed, so Q(s, A) is exactly the heuristic prior for any
+    # trunk features; every other parameter is kept.
+    payload = weights.read(weights.DEFAULT)
+    gen = torch.Generator().manual_seed(0)
+    for name in ("q_head.weight", "q_head.bias"):
+        v = payload["net"][name]
+        payload["net"][name] = torch.randn(v.shape, generator=gen)
+    payload["provenance"] = dict(payload["provenance"], sha256=weights._digest(payload["net"]))
+    source = tmp_path / "src.pt"
+    torch.save(payload, source)
     out = tmp_path / "pi.pt"
-    assert weights.main([weights.DEFAULT, str(out), "--q-head", "prior", "--commit", "x"]) == 0
-    src, dst = weights.read(weights.DEFAULT), weights.read(str(out))
+    assert weights.main([str(source), str(out), "--q-head", "prior", "--commit", "x"]) == 0
+    src, dst = weights.read(str(source)), weights.read(str(out))
     for name, v in src["net"].items():
         if name.startswith("q_head."):
             assert not dst["net"][name].any(), name
@@ -133,7 +145,7 @@ def test_q_head_prior_derives_a_file_whose_q_is_the_prior_and_whose_pi_is_kept(c
     prior = torch.linspace(-0.99, 0.99, 50)
     with torch.no_grad():
         assert torch.allclose(net.q_from(h, prior), prior)
-        net_src, _ = load_player(weights.DEFAULT)
+        net_src, _ = load_player(str(source))
         assert not torch.allclose(net_src.q_from(h, prior), prior)  # the head did something
         assert torch.equal(
             net.pi_from(h, torch.zeros(50, 5)), net_src.pi_from(h, torch.zeros(50, 5))
