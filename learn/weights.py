@@ -189,7 +189,9 @@ def main(argv=None) -> int:
     ap.add_argument("checkpoint", help="runs/NAME/ckpt.pt, or a weights file to derive from")
     ap.add_argument("out", help="the weights file to write (.pt)")
     ap.add_argument("--eval", help="a benchmarks/compare_agents.py JSON to record")
-    ap.add_argument("--commit", default="", help="the commit the run was trained at")
+    ap.add_argument(
+        "--commit", default="", help="the commit the run was trained (or the file derived) at"
+    )
     ap.add_argument("--note", default="", help="a free-text line for the provenance")
     ap.add_argument(
         "--q-head",
