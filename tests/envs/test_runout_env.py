@@ -263,6 +263,8 @@ def test_human_render_without_a_display_is_a_clear_error(monkeypatch):
         (dict(render_mode="video"), "render_mode"),
     ],
 )
+# gymnasium.make warns of a render_mode outside the spec's before our env refuses it.
+@pytest.mark.filterwarnings("ignore:.*render_mode.*:UserWarning")
 def test_bad_options_are_one_line_errors_naming_the_option(kwargs, option):
     for make in (
         lambda: gym.make(ID, **kwargs),
