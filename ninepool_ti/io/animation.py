@@ -50,6 +50,7 @@ from ninepool_ti.io.render import (
     draw_ball,
     outlined_text,
     put_text,
+    wrap_to_fit,
 )
 from ninepool_ti.physics.kernels import layout as L
 from ninepool_ti.physics.params import DEFAULT
@@ -496,7 +497,12 @@ def game_picture(
     table = table or make_table("9ft")
     if len(records) == 0:
         raise NinepoolError("no shots to draw")
-    c = Canvas(table, px_per_m, header_rows=4)
+    # The call can name many pockets: it takes as many header rows as it needs to be read.
+    summary = game_summary(records, names)
+    width = Canvas(table, px_per_m, header_rows=0).width - 12
+    rows = [(summary[0][0], summary[0][1])]
+    rows += [(line, summary[1][1]) for line in wrap_to_fit(summary[1][0], width)]
+    c = Canvas(table, px_per_m, header_rows=len(rows) + 2)
     first = records[0].before
     c.balls(np.asarray(first.balls), np.asarray(first.on_table, bool), alpha=START_ALPHA)
     labels = shot_labels(records)
@@ -520,10 +526,10 @@ def game_picture(
         cv2.circle(c.img, tuple(int(v) for v in q), c.r_px + 1, colour, 2, cv2.LINE_AA)
         txt = "B" if labels[i] == "break" else labels[i].split()[1]
         outlined_text(c.img, txt, (q[0] + c.r_px + 2, q[1] - c.r_px + 2), 0.5, colour)
-    for row, (words, colour) in enumerate(game_summary(records, names)):
+    for row, (words, colour) in enumerate(rows):
         c.text(words, row, colour)
-    c.legend(GAME_LEGEND_1, row=2)
-    c.legend(GAME_LEGEND_2, row=3)
+    c.legend(GAME_LEGEND_1, row=len(rows))
+    c.legend(GAME_LEGEND_2, row=len(rows) + 1)
     if path_png is not None:
         c.save(path_png)
     return c

@@ -74,6 +74,33 @@ def fit_scale(s: str, width: int, scale: float = HEADER_SCALE, smallest: float =
     return scale if w <= width else max(smallest, scale * width / max(w, 1))
 
 
+def wrap_to_fit(s: str, width: int, smallest: float = 0.4, seps=("; ", ", ")) -> list:
+    """``s`` as header lines that each fit ``width`` pixels at a font scale of at least
+    ``smallest``: one line where it fits, else broken after its ``seps`` (the first that
+    helps), each piece kept whole; a piece longer than a line is left to shrink."""
+
+    def fits(t):
+        return fit_scale(t, width, smallest=0.0) >= smallest
+
+    if fits(s):
+        return [s]
+    for sep in seps:
+        pieces = s.split(sep)
+        if len(pieces) < 2:
+            continue
+        lines = [pieces[0]]
+        for piece in pieces[1:]:
+            joined = lines[-1] + sep + piece
+            if fits(joined):
+                lines[-1] = joined
+            else:
+                lines[-1] += sep.rstrip()
+                lines.append(piece)
+        if len(lines) > 1:
+            return [ln for line in lines for ln in wrap_to_fit(line, width, smallest, seps[1:])]
+    return [s]
+
+
 def draw_ball(img, centre, r: int, b: int, thickness_px: int = 1):
     """Ball ``b`` (0 = cue) as a disc of radius ``r`` px with its number in a contrasting
     colour, about 1.15 r tall (so a number is readable once r is 8 px or more)."""

@@ -217,3 +217,22 @@ def test_game_picture_counts_shots_as_the_cli_does(game):
     assert rows[0][0] == "break + 1 shot by greedy"
     assert rows[1][0] == "last: " + replay.call_words(game[-1], ("greedy",))[0]
     assert replay.game_summary(game[1:])[0][0] == "1 shot"
+
+
+def test_a_long_call_wraps_onto_more_header_rows_instead_of_running_off_the_picture(
+    game, monkeypatch
+):
+    from ninepool_ti.io.render import fit_scale, wrap_to_fit
+
+    call = (
+        "foul: scratch (cue ball pocketed); 6 in bottom-left pocket, 1 in bottom-right "
+        "pocket, cue ball in bottom-left pocket"
+    )
+    lines = wrap_to_fit("last: " + call, 300)
+    assert len(lines) >= 2 and all(fit_scale(x, 300, smallest=0.0) >= 0.4 for x in lines)
+    assert " ".join(lines) == "last: " + call  # nothing lost, in order
+    assert wrap_to_fit("short", 300) == ["short"]
+    short = replay.game_picture(game, TABLE, None, px_per_m=150)
+    monkeypatch.setattr(replay, "call_words", lambda rec, names=None: (call, (0, 0, 255)))
+    long = replay.game_picture(game, TABLE, None, px_per_m=150)
+    assert long.header > short.header  # more rows, not a smaller font than can be read
