@@ -47,9 +47,11 @@ from ninepool_ti.io.render import (
     POCKET_WORDS,
     START_ALPHA,
     Canvas,
+    canvas_width,
     draw_ball,
     outlined_text,
     put_text,
+    text_room,
     wrap_to_fit,
 )
 from ninepool_ti.physics.kernels import layout as L
@@ -498,10 +500,9 @@ def game_picture(
     if len(records) == 0:
         raise NinepoolError("no shots to draw")
     # The call can name many pockets: it takes as many header rows as it needs to be read.
-    summary = game_summary(records, names)
-    width = Canvas(table, px_per_m, header_rows=0).width - 12
-    rows = [(summary[0][0], summary[0][1])]
-    rows += [(line, summary[1][1]) for line in wrap_to_fit(summary[1][0], width)]
+    (count, plain), (call, colour) = game_summary(records, names)
+    room = text_room(canvas_width(table, px_per_m))
+    rows = [(count, plain)] + [(line, colour) for line in wrap_to_fit(call, room)]
     c = Canvas(table, px_per_m, header_rows=len(rows) + 2)
     first = records[0].before
     c.balls(np.asarray(first.balls), np.asarray(first.on_table, bool), alpha=START_ALPHA)

@@ -119,6 +119,17 @@ def draw_ball(img, centre, r: int, b: int, thickness_px: int = 1):
     put_text(img, txt, (c[0] - tw // 2, c[1] + int(round(0.575 * r))), fs, fg, th)
 
 
+def canvas_width(table: Table, px_per_m: float, margin: float = 0.1) -> int:
+    """Pixel width of a ``Canvas`` of ``table`` (the table plus ``margin`` m each side)."""
+    return int(round((table.w + 2 * margin) * px_per_m))
+
+
+def text_room(width: int, x: int = 6, right: int = 0) -> int:
+    """Pixels a header line starting at column ``x`` has on a picture ``width`` wide, less
+    ``right`` (what ``Canvas.text`` fits its words into)."""
+    return width - x - 6 - right
+
+
 class Canvas:
     """A picture of a table with a metres-to-pixels map, under ``header_rows`` rows of header
     (``HEADER_ROW`` px each, plus a few pixels of padding when there are any)."""
@@ -135,7 +146,7 @@ class Canvas:
         self.m = margin
         self.header = HEADER_ROW * header_rows + (6 if header_rows else 0)
         t = self.table
-        self.width = int(round((t.w + 2 * margin) * px_per_m))
+        self.width = canvas_width(t, px_per_m, margin)
         self.height = int(round((t.l + 2 * margin) * px_per_m)) + self.header
         self.img = np.zeros((self.height, self.width, 3), np.uint8)
         self.r_px = ball_radius_px(px_per_m)
@@ -203,7 +214,7 @@ class Canvas:
     def text(self, s: str, row: int = 0, colour=(255, 255, 255), x: int = 6, right: int = 0):
         """Write ``s`` in header row ``row`` from column ``x`` (shrunk to fit the width less
         ``right`` pixels); without a header, on the picture with an outline."""
-        fs = fit_scale(s, self.width - x - 6 - right)
+        fs = fit_scale(s, text_room(self.width, x, right))
         y = 16 + HEADER_ROW * row
         if self.header:
             put_text(self.img, s, (x, y), fs, colour)
