@@ -2,7 +2,8 @@
 
 Every call batches all (state, macro) pairs into one ``features`` call (state planes drawn
 once per state) and one forward pass (in chunks of ``max_batch`` pairs). Micro means come back
-in the adapter's units (dpsi deg, V0 m/s, theta deg, a, b).
+in the adapter's units (dpsi deg, V0 m/s, theta deg, a, b). Where the net's Q is exactly the
+prior (``QPiNet.q_is_prior``: the shipped weights), the next states' values skip the net.
 """
 
 from __future__ import annotations
@@ -22,6 +23,7 @@ class NetEvaluator:
         self.device = torch.device(device)
         self.max_batch = max_batch
         self.images = 0  # (state, macro) images evaluated, for throughput figures
+        self.prior_only = 0  # (state, macro) pairs valued by the prior alone (q_is_prior)
         # The search asks q([s], [macros]) and then policy(s, macros) of the root: the one
         # forward pass gives both (used once, then dropped).
         self._root = None
@@ -58,10 +60,23 @@ class NetEvaluator:
         self.images += len(flat)
         return np.concatenate(qs).astype(np.float64), np.concatenate(pis).astype(np.float64), idx
 
+    @torch.no_grad()
     def q(self, states, macros_per_state):
         live = [i for i, ms in enumerate(macros_per_state) if len(ms)]
         out = [np.zeros(len(ms)) for ms in macros_per_state]
         if not live:
+            return out
+        if len(live) > 1 and self.net.q_is_prior():
+            # Next states (the root comes alone, and its pi is asked next): Q is the prior
+            # whatever the planes, so no planes and no trunk (the same values, bit for bit).
+            flat = [m for i in live for m in macros_per_state[i]]
+            prior = torch.from_numpy(prior_q(flat, self.net.cfg.q_prior_sigma_deg))
+            q = self.net.q_of_prior(prior.to(self.device)).float().cpu().numpy()
+            ends = np.cumsum([len(macros_per_state[i]) for i in live])
+            for i, part in zip(live, np.split(q.astype(np.float64), ends[:-1])):
+                out[i] = part
+            self.prior_only += len(flat)
+            self._root = None
             return out
         balls = np.stack([states[i].balls for i in live])
         on = np.stack([states[i].on_table for i in live])

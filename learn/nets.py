@@ -240,7 +240,9 @@ class QPiNet(nn.Module):
     def q_from(self, h: torch.Tensor, q_prior: Optional[torch.Tensor] = None) -> torch.Tensor:
         """[B] Q values in [-1, 1] from trunk features h [B, dense] (and the prior [B] in
         residual mode)."""
-        z = self.q_head(h).squeeze(1)
+        return self._q_of(self.q_head(h).squeeze(1), q_prior)
+
+    def _q_of(self, z: torch.Tensor, q_prior: Optional[torch.Tensor]) -> torch.Tensor:
         if not self.cfg.q_residual:
             return torch.tanh(z)
         if q_prior is None:
@@ -250,6 +252,26 @@ class QPiNet(nn.Module):
             base = torch.atanh(torch.clamp(prior, -_PRIOR_MAX, _PRIOR_MAX))
             return torch.tanh(self.q_prior_scale * base + z * self.cfg.q_residual_scale)
         return torch.clamp(prior + torch.tanh(z) * self.cfg.q_residual_scale, -1.0, 1.0)
+
+    def q_is_prior(self) -> bool:
+        """True when Q(s, A) is exactly the prior's whatever the planes: a residual Q whose
+        correction is zero (``q_residual_scale`` 0, or a Q head of zero weights and bias, as
+        ``learn.weights --q-head prior`` writes) and whose prior is kept whole (the logit
+        form's scale w = 1). ``NetEvaluator`` then values states without the trunk."""
+        cfg = self.cfg
+        if not cfg.q_residual:
+            return False
+        if cfg.q_residual_form == "logit" and float(self.q_prior_scale.detach()) != 1.0:
+            return False
+        if cfg.q_residual_scale == 0:
+            return True
+        head = self.q_head
+        return not (bool(head.weight.detach().any()) or bool(head.bias.detach().any()))
+
+    def q_of_prior(self, q_prior: torch.Tensor) -> torch.Tensor:
+        """[B] ``q_from`` with a zero correction: the Q of a net whose ``q_is_prior()``, the
+        same arithmetic without the trunk."""
+        return self._q_of(torch.zeros_like(q_prior, dtype=torch.float32), q_prior)
 
     def pi_from(self, h: torch.Tensor, default_micro: Optional[torch.Tensor]) -> torch.Tensor:
         """[B, 5] micros in the box from trunk features h [B, dense]."""

@@ -68,3 +68,49 @@ def test_the_roots_policy_comes_from_the_roots_q_pass():
     # Used once: asked again (or for another state), it runs the net.
     ev.policy(root, ms[0])
     assert ev.images == n + len(ms[0])
+
+
+def _zero_q_head(net):
+    with torch.no_grad():
+        net.q_head.weight.zero_()
+        net.q_head.bias.zero_()
+    return net
+
+
+def test_q_is_prior_only_where_the_correction_is_zero_whatever_the_planes():
+    torch.manual_seed(4)
+    live = build_net(SMALL, q_residual=True, head_init_scale=1.0)
+    assert not live.q_is_prior()
+    assert _zero_q_head(live).q_is_prior()  # what learn.weights --q-head prior writes
+    assert build_net(SMALL, q_residual=True, q_residual_scale=0.0, head_init_scale=1.0).q_is_prior()
+    logit = _zero_q_head(build_net(SMALL, q_residual=True, q_residual_form="logit"))
+    assert logit.q_is_prior()
+    with torch.no_grad():
+        logit.q_prior_scale.fill_(0.6)  # the prior shrunk: Q is no longer the prior
+    assert not logit.q_is_prior()
+    assert not _zero_q_head(build_net(SMALL)).q_is_prior()  # the paper's Q: tanh(0) = 0, no prior
+
+
+def test_next_states_of_a_prior_q_net_skip_the_net_with_the_same_values():
+    torch.manual_seed(5)
+    for form in ("clamp", "logit"):
+        net = build_net(SMALL, q_residual=True, q_residual_form=form, policy_residual=True)
+        _zero_q_head(net)
+        balls, on, ms = states_and_macros(3, seed=6)
+        states = [GameState(balls[i], on[i]) for i in range(3)]
+        fast = NetEvaluator(net, TABLE)
+        q = fast.q(states, ms)
+        assert fast.images == 0 and fast.prior_only == sum(map(len, ms))  # no planes, no trunk
+        full = NetEvaluator(net, TABLE)
+        full.net.q_is_prior = lambda: False  # the path every other net takes
+        want = full.q(states, ms)
+        assert full.images == sum(map(len, ms))
+        for a, b in zip(q, want):
+            np.testing.assert_array_equal(a, b)  # bit for bit
+        assert np.ptp(np.concatenate(q)) > 0.1  # the prior varies: not a constant
+        # The root comes alone, and its pi is asked next: that still goes through the net.
+        root = NetEvaluator(_zero_q_head(net), TABLE)
+        del net.q_is_prior
+        root.q(states[:1], ms[:1])
+        assert root.images == len(ms[0])
+        np.testing.assert_array_equal(root.policy(states[0], ms[0]), full.policy(states[0], ms[0]))
