@@ -170,14 +170,16 @@ class Learner:
             prior = None
             if self.net.cfg.q_residual or self.cfg.bootstrap == "prior":
                 prior = torch.from_numpy(prior_q(flat, sigma)).to(self.device)
+            boot_net = self.bootstrap_net()
             if self.cfg.bootstrap == "prior":  # no planes, no forward pass
                 q, si = prior, np.repeat(np.arange(len(omega)), counts)
+            elif boot_net.q_is_prior():  # the net's Q is the prior's whatever the planes
+                q, si = boot_net.q_of_prior(prior), np.repeat(np.arange(len(omega)), counts)
             else:
                 # Each next state's planes once, each (s', A') pair's path plane once.
                 planes, paths, prow, si = pair_planes(
                     batch.next_balls[live], batch.next_on_table[live], omega, self.table
                 )
-                boot_net = self.bootstrap_net()
                 h = boot_net.trunk_pairs(
                     torch.from_numpy(planes).to(self.device),
                     torch.from_numpy(paths).to(self.device),

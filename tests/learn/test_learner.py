@@ -256,3 +256,25 @@ def test_state_dict_is_a_snapshot():
     assert not same(before, params(lrn.net))
     lrn.load_state_dict(sd)
     assert same(before, params(lrn.net)) and lrn.steps == 1
+
+
+def test_a_prior_q_bootstrap_net_gives_the_same_targets_without_its_trunk():
+    torch.manual_seed(9)
+    batch = simple_batch(12, seed=5, terminal_every=3)
+    for form in ("clamp", "logit"):
+        net = build_net(TINY, q_residual=True, q_residual_form=form)
+        with torch.no_grad():
+            net.q_head.weight.zero_()
+            net.q_head.bias.zero_()
+        lrn = Learner(net, LearnerConfig(target_update=0, max_next_macros=3), TABLE)
+        assert lrn.net.q_is_prior()
+        calls = []
+        hook = lrn.net.convs[0].register_forward_hook(lambda *a: calls.append(1))
+        y = lrn.compute_targets(batch).numpy()
+        assert not calls  # no trunk pass for the bootstrap
+        lrn.net.q_is_prior = lambda: False
+        want = lrn.compute_targets(batch).numpy()
+        hook.remove()
+        assert calls
+        np.testing.assert_array_equal(y, want)
+        assert np.ptp(y[~batch.terminal]) > 1e-3  # the next states' values vary
