@@ -58,7 +58,7 @@ class RLAgent(PlannerAgent):
     ``max_trials`` (-1: no cap), ``max_macros`` and ``robust`` (when not 0) then replace single
     settings: ``rl:budget=checkpoint,max_steps=200``. ``explore`` scales the trials'
     exploration around pi(s, A) (1: the paper's scales; below 1 the search stays nearer the
-    learned micro).
+    learned micro; by default ``NOISY_EXPLORE`` under noise, 1 without, as for ``mcts``).
     """
 
     name = "rl"
@@ -78,7 +78,7 @@ class RLAgent(PlannerAgent):
         robust: int = 0,
         max_trials: int = 0,
         budget: str = "",
-        explore: float = 1.0,
+        explore: float | None = None,
     ):
         if budget not in ("", "mcts", "checkpoint"):
             raise ConfigError(
@@ -133,6 +133,7 @@ class RLAgent(PlannerAgent):
             max_macros=sp.max_macros,
             device=device,
             sweep=sp.sweep,
+            explore=sp.explore or None,
         )
 
     def evaluator_for(self, table):

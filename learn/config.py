@@ -68,6 +68,10 @@ class SelfPlayConfig:
     sweep: bool = False
     """Where Omega(s) holds only safeties, add the pots a simulated sweep of cue directions
     finds (ninepool_ti.game.omega.sweep; beyond the paper). Pair with ``search.mean_first``."""
+    explore: float = 0.0
+    """The self-play search's exploration scale around pi(s, A) (the agents' ``explore``:
+    ``MICRO_SIGMA`` times this); 0 = the planners' default, ``NOISY_EXPLORE`` (2) under noise
+    and 1 without."""
     exploration_macro_eps: float = 0.0
     """Probability of playing a random macro of Omega(s) (with the search's micro) instead of
     A*, for exploration beyond the tree's own; 0 is the paper."""
@@ -192,6 +196,7 @@ RANGES = {
     "selfplay.games_per_iteration": _at_least(1),
     "selfplay.max_shots": _at_least(1),
     "selfplay.exploration_macro_eps": _UNIT,
+    "selfplay.explore": _at_least(0),
     "train.iterations": _at_least(1),
     "train.time_budget_s": _at_least(0),
     "train.updates_per_iteration": _at_least(0),

@@ -24,6 +24,25 @@ from search import Decision, SearchConfig, plan
 #: 8 best root children over all macros (and each tried macro's best), 32 noisy replays each.
 NOISY_ROBUST = dict(robust=32, robust_candidates=8, robust_across_macros=True)
 
+#: The trials' exploration scale (``explore``: the spread around pi(s, A) is ``MICRO_SIGMA``
+#: times this) a planner uses under execution noise when none is given; 1 without noise. Under
+#: fastfiz noise on 400 tuning games (seed 3001), mcts ran out 13.0% at 1, 17.5% at 1.5, 20.5%
+#: at 2 and 18.5-20.5% at 3-4: a search that explores only the paper's spread finds too few
+#: shots that survive the noise (docs/learning.md).
+NOISY_EXPLORE = 2.0
+
+
+def explore_for(explore, noise) -> float:
+    """The exploration scale a planner uses: ``explore`` where given (checked), else
+    ``NOISY_EXPLORE`` under noise and 1 without."""
+    if explore is None:
+        return NOISY_EXPLORE if is_noisy(noise) else 1.0
+    if isinstance(explore, bool) or not (
+        isinstance(explore, (int, float)) and 0 < explore < float("inf")
+    ):
+        raise ConfigError(f"agent option 'explore' must be a number above 0, not {explore!r}")
+    return float(explore)
+
 
 def for_noise(config: SearchConfig, noise) -> SearchConfig:
     """``config`` for shots that meet ``noise``: under noise, the robust re-ranking
@@ -38,7 +57,8 @@ def for_noise(config: SearchConfig, noise) -> SearchConfig:
 
 class PlannerAgent(Agent):
     """The planner with ``evaluator_for(table)`` on ``NineBall(table, noise, ...)``.
-    ``explore`` scales the trials' exploration around the policy's micro (``MICRO_SIGMA``)."""
+    ``explore`` scales the trials' exploration around the policy's micro (``MICRO_SIGMA``);
+    None: ``NOISY_EXPLORE`` under noise, 1 without (``explore_for``)."""
 
     def __init__(
         self,
@@ -47,11 +67,9 @@ class PlannerAgent(Agent):
         max_macros: int = 8,
         sweep: bool = False,
         noisy_trials: bool = False,
-        explore: float = 1.0,
+        explore: float | None = None,
     ):
-        if not (isinstance(explore, (int, float)) and 0 < explore < float("inf")):
-            raise ConfigError(f"agent option 'explore' must be a number above 0, not {explore!r}")
-        self.explore = float(explore)
+        self.explore = explore_for(explore, noise)
         self.config = config
         self.game_noise = noise if is_noisy(noise) else None
         self.max_macros = max_macros
@@ -108,7 +126,7 @@ class MCTSAgent(PlannerAgent):
         max_macros: int = 8,
         seed: int = 0,
         sweep: bool = True,
-        explore: float = 1.0,
+        explore: float | None = None,
     ):
         noisy = is_noisy(noise)
         # Under execution noise the search ranks its best candidates by replays under noise.

@@ -86,3 +86,41 @@ def test_explore_scales_the_trials_spread_around_the_policy():
     for bad in ("0", "-1"):
         with pytest.raises(ConfigError, match="'explore' must be a number above 0"):
             make_agent(f"mcts:explore={bad}")
+
+
+def test_planners_explore_wider_under_noise_unless_told():
+    """The measured default (``NOISY_EXPLORE``) under noise, the paper's 1 without, and an
+    explicit ``explore`` always wins; the game the planner searches gets that spread."""
+    import numpy as np
+
+    from learn.agent import RLAgent
+    from learn.config import from_dict
+    from learn.nets import SMALL, build_net
+    from ninepool_ti.agents.planner import NOISY_EXPLORE
+    from ninepool_ti.game.search_game import MICRO_SIGMA
+    from ninepool_ti.game.state import GameState
+    from ninepool_ti.physics import make_table
+
+    assert NOISY_EXPLORE > 1
+    for spec in ("mcts", "rl"):
+        assert make_agent(spec, noise="fastfiz").explore == NOISY_EXPLORE
+        assert make_agent(spec, noise="fastfiz*0.6").explore == NOISY_EXPLORE
+        assert make_agent(spec, noise="none").explore == 1.0
+        assert make_agent(f"{spec}:explore=0.5", noise="fastfiz").explore == 0.5
+    net = build_net(SMALL, q_residual=True, policy_residual=True)
+    for explore, noise, want in (
+        (0, "fastfiz", NOISY_EXPLORE),
+        (0, "none", 1.0),
+        (3, "fastfiz", 3.0),
+    ):
+        cfg = from_dict({"selfplay": {"explore": explore, "noise": noise}}, "test")
+        agent = RLAgent.from_config(net, cfg, noise=noise)
+        assert agent.explore == want
+    table = make_table("9ft")
+    balls = np.random.default_rng(3).uniform([0.2, 0.2], [1.0, 2.2], (10, 2))
+    state = GameState(balls=balls, on_table=np.ones(10, bool), is_break=False)
+    agent = make_agent("mcts:max_steps=2,batch_size=4", noise="fastfiz")
+    _, game = agent.plan(state, table, np.random.default_rng(0))
+    np.testing.assert_allclose(game.micro_space.sigma, MICRO_SIGMA * NOISY_EXPLORE)
+    with pytest.raises(ConfigError, match="selfplay.explore"):
+        from_dict({"selfplay": {"explore": -1}}, "test")

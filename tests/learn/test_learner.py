@@ -269,7 +269,7 @@ def test_a_prior_q_bootstrap_net_gives_the_same_targets_without_its_trunk():
         lrn = Learner(net, LearnerConfig(target_update=0, max_next_macros=3), TABLE)
         assert lrn.net.q_is_prior()
         calls = []
-        hook = lrn.net.convs[0].register_forward_hook(lambda *a: calls.append(1))
+        hook = lrn.net.convs[0].register_forward_hook(lambda *a, c=calls: c.append(1))
         y = lrn.compute_targets(batch).numpy()
         assert not calls  # no trunk pass for the bootstrap
         lrn.net.q_is_prior = lambda: False
