@@ -1,7 +1,8 @@
 """Learner throughput: inference images/s by batch size, the search evaluator's (state, macro)
 pairs/s, Adam steps/s at batch 32, and self-play games/hour, tuples/hour and Adam steps/s side
-by side (configs/cpu.yaml under its fastfiz noise, updates included), for the small
-(configs/cpu.yaml) and the paper's network, on this machine.
+by side (configs/cpu.yaml under its fastfiz noise, updates included; as it is and with the Q
+fixed at the prior, net.q_residual_scale 0, where the search values next states without the
+net), for the small (configs/cpu.yaml) and the paper's network, on this machine.
 
     python benchmarks/bench_learn.py [--json out.json] [--selfplay-s 30]
 """
@@ -9,6 +10,7 @@ by side (configs/cpu.yaml under its fastfiz noise, updates included), for the sm
 from __future__ import annotations
 
 import argparse
+import json
 import os
 import tempfile
 import time
@@ -98,12 +100,21 @@ def main():
         dt = _time(lambda ev=ev, st=states, ms=six: ev.q(st, ms), 1.0)
         row["evaluator_pairs_per_s"] = sum(map(len, six)) / dt
         out["nets"][name] = row
-    # Self-play games/hour on this machine with configs/cpu.yaml (updates included).
-    with tempfile.TemporaryDirectory() as d:
-        cfg = cfgs["cpu"]
-        cfg.train.time_budget_s = args.selfplay_s
-        s = train(cfg, d, progress=False, final_eval=False)
-        out["selfplay_cpu"] = {
+    # Self-play games/hour on this machine with configs/cpu.yaml (updates included), as it
+    # is and with the Q fixed at the prior (net.q_residual_scale 0: the search then values
+    # next states without the net, NetEvaluator / QPiNet.q_is_prior).
+    for key, q_scale in (("selfplay_cpu", None), ("selfplay_cpu_prior_q", 0.0)):
+        with tempfile.TemporaryDirectory() as d:
+            cfg = C.load(os.path.join(here, "..", "configs", "cpu.yaml"))
+            cfg.train.time_budget_s = args.selfplay_s
+            if q_scale is not None:
+                cfg.net.q_residual_scale = q_scale
+            s = train(cfg, d, progress=False, final_eval=False)
+            with open(os.path.join(d, "metrics.jsonl")) as f:
+                rows = [json.loads(line) for line in f]
+            play_s = sum(r.get("time/selfplay_s", 0.0) for r in rows)
+            learn_s = sum(r.get("time/learn_s", 0.0) for r in rows)
+        out[key] = {
             "games": s["games"],
             "wall_s": s["wall_s"],
             "tuples": s["tuples"],
@@ -112,6 +123,9 @@ def main():
             "tuples_per_hour": s["tuples"] / s["wall_s"] * 3600,
             "adam_steps_per_s": s["updates"] / s["wall_s"],
             "games_per_day": s["games"] / s["wall_s"] * 86400,
+            "selfplay_s": play_s,
+            "learn_s": learn_s,
+            "selfplay_only_games_per_hour": s["games"] / play_s * 3600 if play_s else 0.0,
         }
     out["paper_games_per_day"] = 80_000  # 16 CPUs + 2 GPUs (§III-C)
     for name, row in out["nets"].items():
@@ -121,13 +135,19 @@ def main():
             f"evaluator pairs/s: {row['evaluator_pairs_per_s']:,.0f} | "
             f"Adam steps/s at 32: {row['adam_steps_per_s']:.2f}"
         )
-    sp = out["selfplay_cpu"]
-    print(
-        f"self-play (cpu.yaml, {out['threads']} threads, updates included): "
-        f"{sp['games_per_hour']:,.0f} games/hour, {sp['tuples_per_hour']:,.0f} tuples/hour, "
-        f"{sp['adam_steps_per_s']:.2f} Adam steps/s "
-        f"(= {sp['games_per_day']:,.0f} games/day; paper: 80,000/day on 16 CPUs + 2 GPUs)"
-    )
+    for key, what in (
+        ("selfplay_cpu", "cpu.yaml"),
+        ("selfplay_cpu_prior_q", "cpu.yaml, Q = prior"),
+    ):
+        sp = out[key]
+        print(
+            f"self-play ({what}, {out['threads']} threads, updates included): "
+            f"{sp['games_per_hour']:,.0f} games/hour, {sp['tuples_per_hour']:,.0f} tuples/hour, "
+            f"{sp['adam_steps_per_s']:.2f} Adam steps/s "
+            f"(= {sp['games_per_day']:,.0f} games/day; paper: 80,000/day on 16 CPUs + 2 GPUs); "
+            f"self-play {sp['selfplay_s']:.0f} s, updates {sp['learn_s']:.0f} s: "
+            f"{sp['selfplay_only_games_per_hour']:,.0f} games/hour of self-play alone"
+        )
     write_json(args.json, out)
 
 
