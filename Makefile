@@ -30,8 +30,8 @@ test-fast: venv
 demo: venv
 	$(BIN)/ninepool train --config cpu --run-dir runs/demo --fresh
 	$(BIN)/ninepool eval --agent rl --games 40 --seed 11 --json runs/demo/eval_shipped_rl.json --quiet
-	$(BIN)/ninepool play --agent rl --seed 3 --output runs/demo/game.gif
-	$(BIN)/ninepool play --agent mcts --seed 4 --output runs/demo/game.html
+	$(BIN)/ninepool play --agent rl --seed 5 --output runs/demo/game.gif
+	$(BIN)/ninepool play --agent mcts --seed 13 --output runs/demo/game.html
 	$(BIN)/python -m ninepool_ti.io.demo --out runs/demo/shots
 	@echo "demo: see runs/demo/ (summary.json, losses.png, actions.png, eval_final.png, game.gif, game.html)"
 
