@@ -5,7 +5,8 @@
 # (selfplay.sweep), the policy's own micro being tried first (search.mean_first), as the mcts
 # player does; the heads are residuals around the mcts player's heuristic Q and default micro
 # (an untrained net plays like mcts); and the search's noisy replays of its best candidates
-# feed the replay (selfplay.replay_tuples), not only the shot played.
+# feed the replay (selfplay.replay_tuples), not only the shot played. Under noise the search
+# spreads its trials twice as wide as the paper (selfplay.explore: 0 = that default).
 name: cpu
 net:
   channels: [16, 16, 32, 32, 64, 64]

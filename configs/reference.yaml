@@ -35,6 +35,9 @@ selfplay:
   games_per_iteration: 8
   max_macros: 6
   sweep: true
+  # The shipped weights were trained before planners explored twice as wide under noise
+  # (session 8); 1 keeps this the recipe that made them (0 or absent: the new default, 2).
+  explore: 1
 train:
   iterations: 10000
   time_budget_s: 4200
