@@ -5,8 +5,7 @@
 # (selfplay.sweep), the policy's own micro being tried first (search.mean_first), as the mcts
 # player does; the heads are residuals around the mcts player's heuristic Q and default micro
 # (an untrained net plays like mcts); and the search's noisy replays of its best candidates
-# feed the replay (selfplay.replay_tuples), not only the shot played. Under noise the search
-# spreads its trials twice as wide as the paper (selfplay.explore: 0 = that default).
+# feed the replay (selfplay.replay_tuples), not only the shot played.
 name: cpu
 net:
   channels: [16, 16, 32, 32, 64, 64]
@@ -32,6 +31,10 @@ selfplay:
   games_per_iteration: 8
   max_macros: 6
   sweep: true
+  # The paper's spread: the players' wider default under noise (2) was measured at mcts's
+  # budget; at this small search (at most 160 trials) the demo's net ran out 10.0% with it
+  # against 14.5% with 1 on 200 tuning games (p = 0.19), so self-play keeps 1 here.
+  explore: 1
 train:
   iterations: 10000
   time_budget_s: 180

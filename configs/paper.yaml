@@ -28,6 +28,7 @@ selfplay:
   games_per_iteration: 64
   max_macros: 8
   sweep: false                              # Omega(s) from geometry only
+  explore: 1                                # the paper's trial spread (players: 2 under noise)
 train:
   iterations: 100000
   replay_capacity: 200000                   # the latest 200,000 tuples
