@@ -171,10 +171,11 @@ class Learner:
             if self.net.cfg.q_residual or self.cfg.bootstrap == "prior":
                 prior = torch.from_numpy(prior_q(flat, sigma)).to(self.device)
             boot_net = self.bootstrap_net()
-            if self.cfg.bootstrap == "prior":  # no planes, no forward pass
-                q, si = prior, np.repeat(np.arange(len(omega)), counts)
-            elif boot_net.q_is_prior():  # the net's Q is the prior's whatever the planes
-                q, si = boot_net.q_of_prior(prior), np.repeat(np.arange(len(omega)), counts)
+            if self.cfg.bootstrap == "prior" or boot_net.q_is_prior():
+                # No planes, no forward pass: the prior itself, or a net whose Q is the
+                # prior's whatever the planes.
+                q = prior if self.cfg.bootstrap == "prior" else boot_net.q_of_prior(prior)
+                si = np.repeat(np.arange(len(omega)), counts)
             else:
                 # Each next state's planes once, each (s', A') pair's path plane once.
                 planes, paths, prow, si = pair_planes(
