@@ -19,6 +19,11 @@ One call builds a tree at ``state``:
 Options (``SearchConfig``): ``robust`` re-ranks ``A*``'s best children by their mean value
 under noisy re-simulation; ``stopping="anytime"`` changes the refresh margin; ``depth=2``
 replaces ``max_A' Q(s', A')`` by a small second-level search at ``s'``.
+
+``plan_steps`` is the same search as a generator of the calls it makes to the game and the
+evaluator (``search.batch.Call``): ``plan`` runs it making each call as it comes, and
+``search.batch.run_batch`` runs the searches of many roots side by side, merging their calls
+of one round into one call each (``plan_batch``), each root's search unchanged.
 """
 
 from __future__ import annotations
@@ -30,6 +35,7 @@ from typing import Any, List, Optional, Sequence, Tuple, Union
 
 import numpy as np
 
+from search.batch import call, run_batch, run_steps
 from search.config import SearchConfig
 from search.protocols import Evaluator, MacroGame, MicroSpace
 from search.renewal import RenewalRule, RenewalStep
@@ -204,6 +210,51 @@ def plan(
     Returns:
         A ``Decision`` holding the choice and the whole search record.
     """
+    return run_steps(plan_steps(game, evaluator, state, config, rng))
+
+
+def plan_batch(
+    games: Union[MacroGame, Sequence[MacroGame]],
+    evaluator: Evaluator,
+    states: Sequence[Any],
+    config: Optional[SearchConfig] = None,
+    rngs: Optional[Sequence[RngLike]] = None,
+) -> List[Decision]:
+    """``plan`` at each of ``B`` roots, the searches side by side (``search.batch.run_batch``).
+
+    Each root is searched exactly as ``plan(games[i], evaluator, states[i], config, rngs[i])``
+    would search it (its own trials, renewal stopping, robust replays and seed); what changes
+    is how the calls are made: in each round every unfinished search asks for one call, and
+    the ``evaluator.q`` calls of a round become one call, as do the game's simulations where
+    the game can merge them (``search.batch``). ``games`` is one game for every root or one
+    per root; ``rngs`` one seed or generator per root (default: fresh OS entropy). A
+    deterministic game and evaluator give the decisions ``plan`` gives, root by root.
+    """
+    states = list(states)
+    if isinstance(games, collections.abc.Sequence):
+        games = list(games)
+        if len(games) != len(states):
+            raise ValueError(f"plan_batch got {len(games)} games for {len(states)} states")
+    else:
+        games = [games] * len(states)
+    rngs = [None] * len(states) if rngs is None else list(rngs)
+    if len(rngs) != len(states):
+        raise ValueError(f"plan_batch got {len(rngs)} rngs for {len(states)} states")
+    return run_batch(plan_steps(g, evaluator, s, config, r) for g, s, r in zip(games, states, rngs))
+
+
+def plan_steps(
+    game: MacroGame,
+    evaluator: Evaluator,
+    state: Any,
+    config: Optional[SearchConfig] = None,
+    rng: RngLike = None,
+):
+    """``plan`` as a generator: it yields each call it makes to ``game`` and ``evaluator`` (a
+    ``search.batch.Call``), is sent the call's result, and returns the ``Decision``. Run it
+    with ``search.batch.run_steps`` (one search) or ``run_batch`` (many side by side). The
+    arguments are ``plan``'s.
+    """
     config = SearchConfig() if config is None else config
     space = game.micro_space
     if not isinstance(space, MicroSpace):
@@ -217,8 +268,8 @@ def plan(
     macros = list(game.macros(state))
     if not macros:
         raise ValueError("game.macros(state) is empty: there is nothing to decide")
-    prior = _q(evaluator, [state], [macros], stats)[0]
-    policy = _policy(evaluator, state, macros, space.dim, stats)
+    prior = (yield from _q(evaluator, [state], [macros], stats))[0]
+    policy = yield from _policy(evaluator, state, macros, space.dim, stats)
     tree = Tree.empty(space.dim)
     tree.add_node(state, macros, prior, policy)
     # The root's sub-nodes are the tree's first ones, so a root macro's index is its
@@ -255,10 +306,12 @@ def plan(
         micros = policy.take(macro_index, axis=0)
         micros += noise
         space.clip(micros, out=micros)
-        outcome = _simulate_grouped(game, state, macros, macro_index, micros, stats, simulate_batch)
-        next_values = _evaluate_next(game, evaluator, outcome, stats)
+        outcome = yield from _simulate_grouped(
+            game, state, macros, macro_index, micros, stats, simulate_batch
+        )
+        next_values = yield from _evaluate_next(game, evaluator, outcome, stats)
         if depth2:
-            second = _second_level_batch(
+            second = yield from _second_level_batch(
                 game, evaluator, outcome, next_values, config, second_rng, stats
             )
             continuation = [0.0 if s is None else s.value for s in second]
@@ -312,8 +365,10 @@ def plan(
                 if second[j] is not None:
                     _attach_second_level(tree, int(children[j]), outcome.next_states[j], second[j])
 
-    return _decide(
-        game, evaluator, state, macros, tree, rule, stopped_by, config, robust_rng, stats
+    return (
+        yield from _decide(
+            game, evaluator, state, macros, tree, rule, stopped_by, config, robust_rng, stats
+        )
     )
 
 
@@ -368,7 +423,7 @@ def _q(
 ) -> List[np.ndarray]:
     """``evaluator.q`` with its output checked: ``B`` arrays ``[len(macros_i)]``."""
     stats.q_calls += 1
-    out = evaluator.q(states, macros_per_state)
+    out = yield from call(evaluator, "q", states, macros_per_state)
     if len(out) != len(states):
         raise ValueError(f"evaluator.q returned {len(out)} arrays for {len(states)} states")
     checked = []
@@ -388,7 +443,7 @@ def _policy(
 ) -> np.ndarray:
     """``evaluator.policy`` checked to be finite ``[len(macros), dim]``."""
     stats.policy_calls += 1
-    means = np.asarray(evaluator.policy(state, macros), dtype=np.float64)
+    means = np.asarray((yield from call(evaluator, "policy", state, macros)), dtype=np.float64)
     if means.shape != (len(macros), dim):
         raise ValueError(
             f"evaluator.policy returned shape {means.shape}, want ({len(macros)}, {dim})"
@@ -415,10 +470,9 @@ def _check_outcome(result: Any, k: int, what: str) -> _Outcome:
     return _Outcome(next_states, rewards, terminal)
 
 
-def _batch_simulator(game: MacroGame) -> Optional[Any]:
-    """``game.simulate_batch`` when the game has it (a ``BatchMacroGame``), else ``None``."""
-    batch = getattr(game, "simulate_batch", None)
-    return batch if callable(batch) else None
+def _batch_simulator(game: MacroGame) -> bool:
+    """Whether the game has ``simulate_batch`` (a ``BatchMacroGame``)."""
+    return callable(getattr(game, "simulate_batch", None))
 
 
 def _simulate_grouped(
@@ -428,8 +482,8 @@ def _simulate_grouped(
     macro_index: np.ndarray,
     micros: np.ndarray,
     stats: SearchStats,
-    batch: Optional[Any] = None,
-) -> _Outcome:
+    batch: Optional[bool] = None,
+):
     """Simulate ``K`` proposals: ONE ``game.simulate_batch`` call when the game has it
     (``BatchMacroGame``), else one ``game.simulate`` call per distinct macro.
 
@@ -440,11 +494,12 @@ def _simulate_grouped(
     k = len(macro_index)
     if batch is None:
         batch = _batch_simulator(game)
-    if batch is not None:
+    if batch:
         stats.simulate_calls += 1
         stats.simulated_rows += k
         rows_macros = [macros[a] for a in macro_index.tolist()]
-        return _check_outcome(batch(state, rows_macros, micros), k, "simulate_batch")
+        result = yield from call(game, "simulate_batch", state, rows_macros, micros)
+        return _check_outcome(result, k, "simulate_batch")
     next_states: List[Any] = [None] * k
     rewards = np.empty(k)
     terminal = np.empty(k, dtype=bool)
@@ -452,9 +507,8 @@ def _simulate_grouped(
         rows = np.flatnonzero(macro_index == a)
         stats.simulate_calls += 1
         stats.simulated_rows += len(rows)
-        group = _check_outcome(
-            game.simulate(state, macros[int(a)], micros[rows]), len(rows), "simulate"
-        )
+        result = yield from call(game, "simulate", state, macros[int(a)], micros[rows])
+        group = _check_outcome(result, len(rows), "simulate")
         for row, s in zip(rows, group.next_states):
             next_states[row] = s
         rewards[rows] = group.rewards
@@ -462,9 +516,7 @@ def _simulate_grouped(
     return _Outcome(next_states, rewards, terminal)
 
 
-def _evaluate_next(
-    game: MacroGame, evaluator: Evaluator, outcome: _Outcome, stats: SearchStats
-) -> _NextValues:
+def _evaluate_next(game: MacroGame, evaluator: Evaluator, outcome: _Outcome, stats: SearchStats):
     """Macros and ``Q`` of every non-terminal next state, in ONE ``evaluator.q`` call.
 
     A non-terminal state with no macro gets no continuation, like a terminal one.
@@ -486,7 +538,7 @@ def _evaluate_next(
             macros[j] = options
             live.append(j)
     if live:
-        q_values = _q(
+        q_values = yield from _q(
             evaluator, [outcome.next_states[j] for j in live], [macros[j] for j in live], stats
         )
         for j, values in zip(live, q_values):
@@ -503,7 +555,7 @@ def _second_level_batch(
     config: SearchConfig,
     rng: np.random.Generator,
     stats: SearchStats,
-) -> List[Optional[_SecondLevel]]:
+):
     """A fixed-budget search at every non-terminal next state of a root batch.
 
     At each ``s'``: ``B = depth2_trials`` proposals in one round, macros by the UCB rule
@@ -522,9 +574,10 @@ def _second_level_batch(
             continue
         state = outcome.next_states[j]
         prior = next_values.priors[j]
-        policy = _policy(evaluator, state, options, space.dim, stats)
+        policy = yield from _policy(evaluator, state, options, space.dim, stats)
         index = select_batch(prior, np.zeros(len(options), dtype=np.int64), config.alpha, budget)
         micros = space.clip(policy[index] + rng.standard_normal((budget, space.dim)) * space.sigma)
+        simulated = yield from _simulate_grouped(game, state, options, index, micros, stats)
         pending.append(
             (
                 j,
@@ -533,7 +586,7 @@ def _second_level_batch(
                 policy,
                 index,
                 micros,
-                _simulate_grouped(game, state, options, index, micros, stats),
+                simulated,
             )
         )
 
@@ -546,7 +599,7 @@ def _second_level_batch(
         np.concatenate([p[6].rewards for p in pending]),
         np.concatenate([p[6].terminal for p in pending]),
     )
-    best = _evaluate_next(game, evaluator, merged, stats).best
+    best = (yield from _evaluate_next(game, evaluator, merged, stats)).best
     values_all = merged.rewards + config.gamma * np.where(merged.terminal, 0.0, best)
     for n, (j, options, prior, policy, index, micros, out) in enumerate(pending):
         values = values_all[n * budget : (n + 1) * budget]
@@ -588,8 +641,9 @@ def _decide(
     config: SearchConfig,
     robust_rng: Optional[np.random.Generator],  # None unless config.robust > 0
     stats: SearchStats,
-) -> Decision:
-    """The paper's self-play choice, plus the optional robust re-ranking."""
+):
+    """The paper's self-play choice, plus the optional robust re-ranking (a generator of
+    calls, like ``plan_steps``, returning the ``Decision``)."""
     space = game.micro_space
     values = tree.node_values(ROOT)
     best_macro = int(np.argmax(values))  # first maximum: lowest macro index on ties
@@ -630,7 +684,7 @@ def _decide(
             owners = np.array([sub_macro[int(tree.child_sub[c])] for c in robust_children])
             if callable(getattr(game, "simulate_noisy_batch", None)):
                 # All candidates, whatever their macro, in one simulate_noisy_batch call.
-                robust_values, replays = _robust_values(
+                robust_values, replays = yield from _robust_values(
                     game,
                     evaluator,
                     state,
@@ -646,7 +700,7 @@ def _decide(
                 parts = []
                 for k in np.unique(owners):
                     rows = owners == k
-                    robust_values[rows], part = _robust_values(
+                    robust_values[rows], part = yield from _robust_values(
                         game,
                         evaluator,
                         state,
@@ -701,7 +755,7 @@ def _robust_values(
     rng: np.random.Generator,
     stats: SearchStats,
     per_row: bool = False,
-) -> np.ndarray:
+):
     """Mean value of each candidate micro ``[C, d]`` over ``M = config.robust`` noisy replays.
 
     ``macro`` is the candidates' one macro, or with ``per_row`` a sequence of ``C`` macros
@@ -718,13 +772,12 @@ def _robust_values(
     stats.noisy_simulate_calls += 1
     if per_row:  # one macro per candidate: game.simulate_noisy_batch
         row_macros = [m for m in macro for _ in range(draws)]
-        result = game.simulate_noisy_batch(state, row_macros, rows, seed)
+        result = yield from call(game, "simulate_noisy_batch", state, row_macros, rows, seed)
         outcome = _check_outcome(result, len(rows), "simulate_noisy_batch")
     else:
-        outcome = _check_outcome(
-            game.simulate_noisy(state, macro, rows, seed), len(rows), "simulate_noisy"
-        )
-    best = _evaluate_next(game, evaluator, outcome, stats).best
+        result = yield from call(game, "simulate_noisy", state, macro, rows, seed)
+        outcome = _check_outcome(result, len(rows), "simulate_noisy")
+    best = (yield from _evaluate_next(game, evaluator, outcome, stats)).best
     values = outcome.rewards + config.gamma * np.where(outcome.terminal, 0.0, best)
     replays = RobustReplays(
         candidate=np.repeat(np.arange(len(candidates), dtype=np.int64), draws),
