@@ -82,6 +82,14 @@ def main():
     ap.add_argument("--json")
     ap.add_argument("--png", help="the Fig. 6 distribution of balls in a row")
     ap.add_argument(
+        "--side-by-side",
+        type=int,
+        default=1,
+        metavar="B",
+        help="play B games at a time, their searches' calls merged (ninepool_ti.game.play_runs):"
+        " the same games; ms/decision is then wall time over decisions (default 1)",
+    )
+    ap.add_argument(
         "--labels",
         nargs="+",
         help="names for the agents in the table and figure (with --merge: one per merged agent)",
@@ -100,6 +108,8 @@ def main():
             raise SystemExit("give at least two agents and a positive number of games")
         if args.labels and len(args.labels) != len(args.agents):
             raise SystemExit("give one label per agent")
+        if args.side_by_side < 1:
+            raise SystemExit("--side-by-side must be at least 1")
         rows = play(args)
     report(args, rows)
 
@@ -156,7 +166,7 @@ def play(args) -> list:
 
     from ninepool_ti import make_table
     from ninepool_ti.agents import make_agent
-    from ninepool_ti.game import play_run, wilson
+    from ninepool_ti.game import play_run, play_runs, wilson
 
     table = make_table("9ft")
     noise = None if args.noise == "none" else args.noise
@@ -165,8 +175,24 @@ def play(args) -> list:
         agent = make_agent(spec, noise=noise)  # the planners plan for the noise
         out, dts, pocketed = [], [], []
         t = time.perf_counter()
-        for g in tqdm(range(args.games), desc=spec, unit="game", leave=False):
-            r = play_run(agent, g, args.seed, noise, table)
+        if args.side_by_side > 1:
+            bar = tqdm(total=args.games, desc=spec, unit="game", leave=False)
+            played = play_runs(
+                agent,
+                range(args.games),
+                args.seed,
+                noise,
+                table,
+                args.side_by_side,
+                on_game=lambda r, bar=bar: bar.update(1),
+            )
+            bar.close()
+        else:
+            played = (
+                play_run(agent, g, args.seed, noise, table)
+                for g in tqdm(range(args.games), desc=spec, unit="game", leave=False)
+            )
+        for r in played:
             out.append(bool(r.run_out))
             pocketed.append(int(r.pocketed))
             dts += r.decision_s

@@ -25,7 +25,10 @@ class Choice:
 
 
 class Agent:
-    """Base class: subclasses implement ``decide``; ``place`` has a sensible default."""
+    """Base class: subclasses implement ``decide``; ``place`` has a sensible default.
+    ``decide_steps`` is ``decide`` as a generator of the calls it makes (``search.Call``),
+    for games played side by side (``ninepool_ti.game.play_runs``); an agent that does not
+    search makes no calls there."""
 
     name = "agent"
     #: True for agents that take a ``noise`` option and plan for the execution noise the
@@ -34,6 +37,12 @@ class Agent:
 
     def decide(self, state: GameState, table: Table, rng: np.random.Generator) -> Choice:
         raise NotImplementedError
+
+    def decide_steps(self, state: GameState, table: Table, rng: np.random.Generator):
+        """``decide`` as a generator of ``search.Call`` (run it with ``search.run_steps``);
+        here ``decide`` itself, with no calls to merge."""
+        return self.decide(state, table, rng)
+        yield  # a generator: never reached
 
     def place(self, state: GameState, table: Table, rng: np.random.Generator) -> np.ndarray:
         """Ball in hand: a straight-in shot on the ball on, 0.35 m behind the ghost ball,

@@ -18,7 +18,7 @@ from ninepool_ti.errors import ConfigError
 from ninepool_ti.game.heuristics import HeuristicEvaluator
 from ninepool_ti.game.search_game import NineBall, micros_to_actions
 from ninepool_ti.physics.noise import is_noisy
-from search import Decision, SearchConfig, plan
+from search import Decision, SearchConfig, plan_steps, run_steps
 
 #: The robust re-ranking a planner uses under execution noise when its config sets none: the
 #: 8 best root children over all macros (and each tried macro's best), 32 noisy replays each.
@@ -81,6 +81,10 @@ class PlannerAgent(Agent):
 
     def plan(self, state, table, rng) -> tuple[Decision, NineBall]:
         """(the planner's decision, the game it searched) for ``state``."""
+        return run_steps(self.plan_steps(state, table, rng))
+
+    def plan_steps(self, state, table, rng):
+        """``plan`` as a generator of the search's calls (``search.plan_steps``)."""
         seed = int(rng.integers(2**31))
         game = NineBall(
             table,
@@ -92,7 +96,7 @@ class PlannerAgent(Agent):
             explore=self.explore,
         )
         root = game.root(state.balls, state.on_table)
-        d = plan(game, self.evaluator_for(table), root, self.config, rng=seed)
+        d = yield from plan_steps(game, self.evaluator_for(table), root, self.config, rng=seed)
         return d, game
 
     def choose_macro(self, d: Decision, game: NineBall, rng):
@@ -103,7 +107,10 @@ class PlannerAgent(Agent):
         return {"n_simulated": game.shots_simulated, "trials": d.num_trials, "value": d.value}
 
     def decide(self, state, table, rng):
-        d, game = self.plan(state, table, rng)
+        return run_steps(self.decide_steps(state, table, rng))
+
+    def decide_steps(self, state, table, rng):
+        d, game = yield from self.plan_steps(state, table, rng)
         macro = self.choose_macro(d, game, rng)
         micro = np.asarray(d.micro, dtype=np.float64)
         action = micros_to_actions(macro, micro[None])[0]

@@ -6,7 +6,7 @@ from ninepool_ti.game.heuristics import HeuristicEvaluator, default_micros, heur
 from ninepool_ti.game.omega import Macro, MacroSet, macros, macros_batch
 from ninepool_ti.game.racks import rack_nine, random_actions, random_layouts
 from ninepool_ti.game.rules import ShotContext, Verdict, ball_on, judge
-from ninepool_ti.game.runout import GameResult, evaluate, play_run, random_break, wilson
+from ninepool_ti.game.runout import GameResult, evaluate, play_run, play_runs, random_break, wilson
 from ninepool_ti.game.search_game import (
     MICRO_HIGH,
     MICRO_LOW,
@@ -54,6 +54,7 @@ __all__ = [
     "default_micros",
     "evaluate",
     "play_run",
+    "play_runs",
     "random_break",
     "wilson",
     "GameResult",

@@ -14,6 +14,10 @@ Each game draws from its own generator seeded by (seed, game), so a run is repro
 game's result does not depend on which other games were played.
 A decision's time leaves out the Taichi kernels' compilation on their first launch in the
 process (``physics.runtime.compile_seconds``), so ``mean_decision_s`` is the steady cost.
+``play_runs`` (and ``evaluate(..., side_by_side=B)``) play B games side by side, each game's
+search calls merged with the others' (``search.run_batch``): the same games, the same
+outcomes where the agent's evaluator is exact (``mcts``, the shipped ``rl``); a decision's time
+is then the batch's wall time over its decisions.
 """
 
 from __future__ import annotations
@@ -31,6 +35,7 @@ from ninepool_ti.physics import runtime
 from ninepool_ti.physics.noise import noise_or_none
 from ninepool_ti.physics.params import DEFAULT
 from ninepool_ti.physics.table import Table, make_table
+from search import run_batch, run_steps
 
 
 @dataclass
@@ -162,6 +167,57 @@ def play_run(
 
     ``on_shot(state, decision, record)``, if given, sees every shot (self-play collects its
     training tuples this way)."""
+    return run_steps(
+        play_run_steps(agent, game, seed, noise, table, keep, max_shots, on_shot, direct=True)
+    )
+
+
+def play_runs(
+    agent,
+    games,
+    seed: int,
+    noise=None,
+    table: Table | None = None,
+    side_by_side: int = 16,
+    max_shots: int = 40,
+    on_shot=None,
+    on_game=None,
+) -> list:
+    """``play_run`` for each game of ``games``, ``side_by_side`` of them at a time with their
+    searches' calls merged (``search.run_batch``): [GameResult] in the order of ``games``.
+    ``on_shot(game, state, decision, record)`` sees every shot, ``on_game(result)`` every
+    finished game. Each decision's time is the wall time over all decisions."""
+    table = table or make_table("9ft")  # one table: games on it share their launches
+    t = time.perf_counter()
+
+    def one(g):
+        shot = None if on_shot is None else (lambda s, d, r, g=g: on_shot(g, s, d, r))
+        result = yield from play_run_steps(agent, g, seed, noise, table, False, max_shots, shot)
+        if on_game is not None:
+            on_game(result)
+        return result
+
+    results = run_batch((one(g) for g in games), window=max(1, int(side_by_side)))
+    decisions = sum(len(r.decision_s) for r in results)
+    per = (time.perf_counter() - t) / decisions if decisions else 0.0
+    for r in results:
+        r.decision_s = [per] * len(r.decision_s)
+    return results
+
+
+def play_run_steps(
+    agent,
+    game: int,
+    seed: int,
+    noise=None,
+    table: Table | None = None,
+    keep: bool = False,
+    max_shots: int = 40,
+    on_shot=None,
+    direct: bool = False,
+):
+    """``play_run`` as a generator of the agent's search calls (``Agent.decide_steps``);
+    ``direct``: the agent's ``decide`` itself (no calls yielded)."""
     table = table or make_table("9ft")
     rng = np.random.default_rng([seed, game])
     state, brk = random_break(rng, table, keep)
@@ -174,7 +230,10 @@ def play_run(
         if state.ball_in_hand or not state.on_table[0]:
             state = place_cue_ball(state, agent.place(state, table, rng), table)
         t, warm = time.perf_counter(), runtime.compile_seconds()
-        dec = agent.decide(state, table, rng)
+        if direct:
+            dec = agent.decide(state, table, rng)
+        else:
+            dec = yield from agent.decide_steps(state, table, rng)
         # Without the kernels' compilation in this decision (a process's first ones pay it).
         out.decision_s.append(time.perf_counter() - t - (runtime.compile_seconds() - warm))
         try:
@@ -225,27 +284,38 @@ def evaluate(
     table: Table | None = None,
     progress: bool = True,
     agent_name: str | None = None,
+    side_by_side: int = 1,
 ) -> dict:
-    """Run the protocol for ``games`` games; returns the JSON-ready summary."""
+    """Run the protocol for ``games`` games; returns the JSON-ready summary. ``side_by_side``
+    above 1 plays that many games at a time (``play_runs``): the same games."""
     table = table or make_table("9ft")
-    hist = np.zeros(10, int)
-    runs, shots, dts, truncated = 0, 0, [], 0
-    it = range(games)
     bar = None
     if progress:
         from tqdm import tqdm  # optional heavy dependency: loaded only for a progress bar
 
-        bar = tqdm(it, desc=f"eval {agent_name or agent.name}", unit="game", leave=False)
-        it = bar
-    for g in it:
-        r = play_run(agent, g, seed, noise, table)
-        runs += r.run_out
-        hist[9 if r.run_out else min(r.pocketed, 8)] += 1
-        shots += r.shots
-        truncated += r.truncated
-        dts += r.decision_s
+        bar = tqdm(total=games, desc=f"eval {agent_name or agent.name}", unit="game", leave=False)
+    results = []
+
+    def finished(r):
+        results.append(r)
         if bar is not None:
-            bar.set_postfix(run_out=f"{runs / (g + 1):.2f}")
+            bar.update(1)
+            bar.set_postfix(run_out=f"{sum(x.run_out for x in results) / len(results):.2f}")
+
+    if side_by_side > 1:
+        play_runs(agent, range(games), seed, noise, table, side_by_side, on_game=finished)
+    else:
+        for g in range(games):
+            finished(play_run(agent, g, seed, noise, table))
+    if bar is not None:
+        bar.close()
+    hist = np.zeros(10, int)
+    for r in results:
+        hist[9 if r.run_out else min(r.pocketed, 8)] += 1
+    runs = sum(r.run_out for r in results)
+    shots = sum(r.shots for r in results)
+    truncated = sum(r.truncated for r in results)
+    dts = [t for r in results for t in r.decision_s]
     return {
         "agent": agent_name or agent.name,
         "games": games,
@@ -263,6 +333,8 @@ def evaluate(
 __all__ = [
     "evaluate",
     "play_run",
+    "play_runs",
+    "play_run_steps",
     "random_break",
     "break_setup",
     "break_outcome",

@@ -105,38 +105,38 @@ class NineBall:
 
     def _outcomes(self, state, macro, micros, noise_seed=None):
         """Outcomes of K micros; ``macro`` is one macro or a list of K (one per row)."""
-        acts = micros_to_actions(macro, micros, self.params)
-        k = len(acts)
-        if noise_seed is not None and self.noise is not None:
-            acts = self.noise.apply(acts, seed=noise_seed, shot_index=np.arange(k))
-        bb = np.repeat(state.balls[None], k, 0)
-        oo = np.repeat(state.on_table[None], k, 0)
-        res = simulate_shots(
-            bb, oo, acts, table=self.table, params=self.params, validate_input=False
-        )
-        self.shots_simulated += k
-        rewards, continues = rules.rewards_batch(res, oo)
-        terminal = ~continues
-        nxt = [NineState(res.final_xy[i], res.on_table[i]) for i in range(k)]
-        live = np.nonzero(continues)[0]
-        if len(live):
-            # Lazy: the search reads most of these only through their difficulties.
-            om = macros_batch(
-                res.final_xy[live],
-                res.on_table[live],
-                self.table,
-                max_per_state=self.max_macros,
-                lazy=True,
-            )
-            for i, o in zip(live, om):
-                nxt[i].omega = o
-        return nxt, rewards, terminal
+        return _outcomes_many([(self, state, macro, micros, noise_seed)])[0]
 
-    def simulate(self, state, macro, micros):
+    @property
+    def merge_key(self):
+        """Games whose simulations ``search.run_batch`` may make in one launch
+        (``simulate_merged``): the same table, physics parameters and Omega(s) size."""
+        return (id(self.table), id(self.params), self.max_macros)
+
+    def _seed_of(self, method: str, args: tuple):
+        """The noise seed a call of ``method`` uses (advancing the trials' counter as the
+        call itself would)."""
+        if method in ("simulate_noisy", "simulate_noisy_batch"):
+            return int(args[3])
         if self.noisy_trials:
             self._calls += 1
-            return self._outcomes(state, macro, micros, noise_seed=self.seed * 7919 + self._calls)
-        return self._outcomes(state, macro, micros)
+            return self.seed * 7919 + self._calls
+        return None
+
+    def simulate_merged(self, calls):
+        """The results of ``calls`` [(game, method, args)], the games' simulations of one
+        round of ``search.run_batch``, in ONE ``simulate_shots`` launch, one referee and one
+        Omega(s) batch: each what ``getattr(game, method)(*args)`` returns."""
+        items = []
+        for game, method, args in calls:
+            state, macro, micros = args[:3]
+            if method.endswith("_batch"):
+                macro = list(macro)
+            items.append((game, state, macro, micros, game._seed_of(method, args)))
+        return _outcomes_many(items)
+
+    def simulate(self, state, macro, micros):
+        return self._outcomes(state, macro, micros, self._seed_of("simulate", ()))
 
     def simulate_batch(self, state, macros, micros):
         """Rows with different macros in one kernel launch (``search.BatchMacroGame``)."""
@@ -147,3 +147,53 @@ class NineBall:
 
     def simulate_noisy_batch(self, state, macros, micros, seed):
         return self.simulate_noisy(state, list(macros), micros, seed)
+
+
+def _outcomes_many(items):
+    """[(next states, rewards, terminal)] of items [(game, state, macro, micros, noise_seed)]
+    (``macro`` one macro or one per row; ``noise_seed`` None for exact shots): all rows in one
+    ``simulate_shots`` launch, one ``rules.rewards_batch`` and one ``macros_batch`` of the
+    live next states. Every row's outcome is what it is alone (the kernels work row by row).
+    The games share a table, physics parameters and Omega(s) size (``merge_key``)."""
+    first = items[0][0]
+    acts, balls, on, sizes = [], [], [], []
+    for game, state, macro, micros, noise_seed in items:
+        a = micros_to_actions(macro, micros, game.params)
+        k = len(a)
+        if noise_seed is not None and game.noise is not None:
+            a = game.noise.apply(a, seed=noise_seed, shot_index=np.arange(k))
+        acts.append(a)
+        balls.append(np.repeat(state.balls[None], k, 0))
+        on.append(np.repeat(state.on_table[None], k, 0))
+        sizes.append(k)
+        game.shots_simulated += k
+    acts, oo = np.concatenate(acts), np.concatenate(on)
+    res = simulate_shots(
+        np.concatenate(balls),
+        oo,
+        acts,
+        table=first.table,
+        params=first.params,
+        validate_input=False,
+    )
+    rewards, continues = rules.rewards_batch(res, oo)
+    terminal = ~continues
+    nxt = [NineState(res.final_xy[i], res.on_table[i]) for i in range(len(acts))]
+    live = np.nonzero(continues)[0]
+    if len(live):
+        # Lazy: the search reads most of these only through their difficulties.
+        om = macros_batch(
+            res.final_xy[live],
+            res.on_table[live],
+            first.table,
+            max_per_state=first.max_macros,
+            lazy=True,
+        )
+        for i, o in zip(live, om):
+            nxt[i].omega = o
+    out, start = [], 0
+    for k in sizes:
+        stop = start + k
+        out.append((nxt[start:stop], rewards[start:stop], terminal[start:stop]))
+        start = stop
+    return out
