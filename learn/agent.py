@@ -145,6 +145,14 @@ class RLAgent(PlannerAgent):
         with torch.no_grad():
             return super().plan(state, table, rng)
 
+    def decide(self, state, table, rng):
+        with torch.no_grad():
+            return super().decide(state, table, rng)
+
+    # decide_steps (games side by side) runs no torch.no_grad of its own: a context entered in
+    # one of several interleaved generators would be left by another. NetEvaluator's passes
+    # are no_grad themselves.
+
     def choose_macro(self, d, game, rng):
         if self.explore_eps > 0 and rng.random() < self.explore_eps:
             omega = list(game.macros(d.state))

@@ -63,6 +63,14 @@ class SelfPlayConfig:
     """Macros kept in Omega(s) (easiest first), at the root and for next states."""
     games_per_iteration: int = 8
     """Games played between two rounds of updates."""
+    side_by_side: int = 1
+    """Games of an iteration played side by side in the training process (``workers: 0``;
+    ``ninepool_ti.game.play_runs``): their searches' calls are merged, so each round is one
+    ``simulate_shots`` launch and one network pass for all of them (``search.run_batch``);
+    1 = one game after another. The same
+    games, tuple for tuple, where the net's Q is exactly the prior (``net.q_residual_scale: 0``,
+    an untrained residual net); with a learned Q the merged network passes round differently
+    (float32), so games may differ in the last bits."""
     max_shots: int = 40
     """Safety cap on shots per game."""
     sweep: bool = False
@@ -194,6 +202,7 @@ RANGES = {
     "selfplay.worker_gpus": _at_least(0),
     "selfplay.max_macros": _at_least(1),
     "selfplay.games_per_iteration": _at_least(1),
+    "selfplay.side_by_side": _at_least(1),
     "selfplay.max_shots": _at_least(1),
     "selfplay.exploration_macro_eps": _UNIT,
     "selfplay.explore": _at_least(0),

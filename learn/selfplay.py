@@ -17,7 +17,7 @@ import torch
 from learn.agent import RLAgent
 from learn.nets import build_net, default_micros
 from learn.replay_buffer import Transition
-from ninepool_ti.game import play_run, rules
+from ninepool_ti.game import play_run, play_runs, rules
 from ninepool_ti.physics import runtime
 
 
@@ -101,30 +101,22 @@ def value_transitions(d, state, game_id: int) -> list:
     return out
 
 
-def play_game(
-    agent: RLAgent,
-    game_id: int,
-    seed: int,
-    noise=None,
-    table=None,
-    max_shots: int = 40,
-    eps: float = 0.0,
-    replay_tuples: int = 0,
-    value_targets: bool = False,
-) -> GameLog:
-    """One game of the run-out protocol (``ninepool_ti.game.play_run``) collecting its tuples:
-    the shot played, ``replay_tuples`` noisy replays per tried macro (``replay_transitions``)
-    and, with ``value_targets``, one search-value tuple per tried macro (``value_transitions``).
-    """
-    log = GameLog(game_id)
-    agent.explore_eps = eps
+class _Collector:
+    """A game's log and the ``on_shot`` callback that fills it (``play_game``)."""
 
-    def collect(state, dec, rec):
+    def __init__(self, game_id: int, replay_tuples: int, value_targets: bool):
+        self.log = GameLog(game_id)
+        self.replay_tuples = replay_tuples
+        self.value_targets = value_targets
+
+    def __call__(self, state, dec, rec):
+        log, game_id = self.log, self.log.game_id
         v = rec.verdict
         macro, micro = dec.macro, np.asarray(dec.info["micro"], dtype=np.float64)
-        log.transitions += replay_transitions(dec.info["decision"], state, game_id, replay_tuples)
-        if value_targets:
-            log.transitions += value_transitions(dec.info["decision"], state, game_id)
+        decision = dec.info["decision"]
+        log.transitions += replay_transitions(decision, state, game_id, self.replay_tuples)
+        if self.value_targets:
+            log.transitions += value_transitions(decision, state, game_id)
         log.transitions.append(
             Transition(
                 balls=state.balls.astype(np.float32),
@@ -155,10 +147,61 @@ def play_game(
             )
         )
 
+    def finish(self, res) -> GameLog:
+        self.log.run_out, self.log.pocketed = res.run_out, res.pocketed
+        self.log.decision_s = float(sum(res.decision_s))
+        return self.log
+
+
+def play_game(
+    agent: RLAgent,
+    game_id: int,
+    seed: int,
+    noise=None,
+    table=None,
+    max_shots: int = 40,
+    eps: float = 0.0,
+    replay_tuples: int = 0,
+    value_targets: bool = False,
+) -> GameLog:
+    """One game of the run-out protocol (``ninepool_ti.game.play_run``) collecting its tuples:
+    the shot played, ``replay_tuples`` noisy replays per tried macro (``replay_transitions``)
+    and, with ``value_targets``, one search-value tuple per tried macro (``value_transitions``).
+    """
+    agent.explore_eps = eps
+    collect = _Collector(game_id, replay_tuples, value_targets)
     res = play_run(agent, game_id, seed, noise, table, max_shots=max_shots, on_shot=collect)
-    log.run_out, log.pocketed = res.run_out, res.pocketed
-    log.decision_s = float(sum(res.decision_s))
-    return log
+    return collect.finish(res)
+
+
+def play_games(
+    agent: RLAgent,
+    game_ids,
+    seed: int,
+    noise=None,
+    side_by_side: int = 8,
+    max_shots: int = 40,
+    eps: float = 0.0,
+    replay_tuples: int = 0,
+    value_targets: bool = False,
+) -> list:
+    """``play_game`` for each of ``game_ids``, ``side_by_side`` at a time with their searches'
+    calls merged (``ninepool_ti.game.play_runs``): [GameLog] in the order of ``game_ids``.
+    A decision's time is the batch's wall time over its decisions."""
+    agent.explore_eps = eps
+    game_ids = list(game_ids)
+    collect = {g: _Collector(g, replay_tuples, value_targets) for g in game_ids}
+    results = play_runs(
+        agent,
+        game_ids,
+        seed,
+        noise,
+        None,
+        side_by_side,
+        max_shots,
+        on_shot=lambda g, s, d, r: collect[g](s, d, r),
+    )
+    return [collect[g].finish(r) for g, r in zip(game_ids, results)]
 
 
 # --- workers --------------------------------------------------------------------------------
@@ -230,6 +273,19 @@ class SelfPlay:
 
     def play(self, game_ids, seed) -> list:
         sp = self.cfg.selfplay
+        if self.pool is None and sp.side_by_side > 1:
+            with torch.no_grad():
+                return play_games(
+                    self.local,
+                    game_ids,
+                    seed,
+                    sp.noise,
+                    sp.side_by_side,
+                    sp.max_shots,
+                    sp.exploration_macro_eps,
+                    sp.replay_tuples,
+                    sp.value_targets,
+                )
         if self.pool is None:
             return [
                 play_game(

@@ -135,6 +135,40 @@ def test_spawned_workers_play_the_same_games_as_the_trainer(tmp_path):
         assert np.array_equal(np.asarray(a[k]), np.asarray(b[k])), k
 
 
+def test_games_side_by_side_give_the_trainer_the_same_tuples(tmp_path, monkeypatch):
+    # With the Q at the prior (no float32 network pass on next states) the merged searches
+    # are exact: the replay after an iteration is the one of games played one by one.
+    import learn.selfplay as selfplay
+
+    batches = []
+    real = selfplay.play_runs
+
+    def spy(agent, games, *args, **kw):
+        batches.append(len(list(games)))
+        return real(agent, games, *args, **kw)
+
+    monkeypatch.setattr(selfplay, "play_runs", spy)
+    runs = {}
+    for name, side in (("alone", 1), ("together", 3)):
+        cfg = _cfg(iterations=2)
+        cfg.net.q_residual, cfg.net.q_residual_scale = True, 0.0
+        cfg.selfplay.noise = "fastfiz"
+        cfg.selfplay.replay_tuples = 2
+        cfg.selfplay.side_by_side = side
+        train(cfg, str(tmp_path / name), progress=False, final_eval=False)
+        runs[name] = _state(tmp_path / name)[1]
+    assert batches == [3, 3]  # the second run played its iterations side by side
+    a, b = runs["alone"], runs["together"]
+    assert len(np.asarray(a["reward"])) > 6  # replay tuples besides the shots played
+    for k in ("balls", "micro", "reward", "next_balls", "terminal", "game_id"):
+        assert np.array_equal(np.asarray(a[k]), np.asarray(b[k])), k
+
+
+def test_side_by_side_must_be_at_least_one():
+    with pytest.raises(ConfigError, match="selfplay.side_by_side"):
+        C.load(str(SMOKE), ["selfplay.side_by_side=0"])
+
+
 @pytest.mark.parametrize(
     "extra, message",
     [
