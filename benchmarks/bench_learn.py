@@ -2,7 +2,9 @@
 pairs/s, Adam steps/s at batch 32, and self-play games/hour, tuples/hour and Adam steps/s side
 by side (configs/cpu.yaml under its fastfiz noise, updates included; as it is and with the Q
 fixed at the prior, net.q_residual_scale 0, where the search values next states without the
-net), for the small (configs/cpu.yaml) and the paper's network, on this machine.
+net; each with its games one after another and with an iteration's 8 games side by side,
+selfplay.side_by_side 8), for the small (configs/cpu.yaml) and the paper's network, on this
+machine.
 
     python benchmarks/bench_learn.py [--json out.json] [--selfplay-s 30]
 """
@@ -18,6 +20,14 @@ import time
 import numpy as np
 import torch
 from bench_common import write_json
+
+#: (JSON key, net.q_residual_scale or None for cpu.yaml's, selfplay.side_by_side or None).
+SELFPLAY_RUNS = (
+    ("selfplay_cpu", None, None),
+    ("selfplay_cpu_side_by_side", None, 8),
+    ("selfplay_cpu_prior_q", 0.0, None),
+    ("selfplay_cpu_prior_q_side_by_side", 0.0, 8),
+)
 
 
 def _time(f, min_s=1.0):
@@ -102,13 +112,16 @@ def main():
         out["nets"][name] = row
     # Self-play games/hour on this machine with configs/cpu.yaml (updates included), as it
     # is and with the Q fixed at the prior (net.q_residual_scale 0: the search then values
-    # next states without the net, NetEvaluator / QPiNet.q_is_prior).
-    for key, q_scale in (("selfplay_cpu", None), ("selfplay_cpu_prior_q", 0.0)):
+    # next states without the net, NetEvaluator / QPiNet.q_is_prior), each with its games
+    # one after another and side by side (selfplay.side_by_side).
+    for key, q_scale, side in SELFPLAY_RUNS:
         with tempfile.TemporaryDirectory() as d:
             cfg = C.load(os.path.join(here, "..", "configs", "cpu.yaml"))
             cfg.train.time_budget_s = args.selfplay_s
             if q_scale is not None:
                 cfg.net.q_residual_scale = q_scale
+            if side is not None:
+                cfg.selfplay.side_by_side = side
             s = train(cfg, d, progress=False, final_eval=False)
             with open(os.path.join(d, "metrics.jsonl")) as f:
                 rows = [json.loads(line) for line in f]
@@ -135,11 +148,10 @@ def main():
             f"evaluator pairs/s: {row['evaluator_pairs_per_s']:,.0f} | "
             f"Adam steps/s at 32: {row['adam_steps_per_s']:.2f}"
         )
-    for key, what in (
-        ("selfplay_cpu", "cpu.yaml"),
-        ("selfplay_cpu_prior_q", "cpu.yaml, Q = prior"),
-    ):
+    for key, q_scale, side in SELFPLAY_RUNS:
         sp = out[key]
+        what = "cpu.yaml" + (", Q = prior" if q_scale is not None else "")
+        what += f", side by side {side}" if side is not None else ", one by one"
         print(
             f"self-play ({what}, {out['threads']} threads, updates included): "
             f"{sp['games_per_hour']:,.0f} games/hour, {sp['tuples_per_hour']:,.0f} tuples/hour, "

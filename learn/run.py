@@ -437,7 +437,16 @@ def _eval(run: Run, games: int, tag: str) -> dict:
     noise = cfg.selfplay.noise
     agent = RLAgent.from_config(run.net, cfg, noise=noise, device=run.device)
     seed = cfg.train.eval_seed
-    res = evaluate(agent, games=games, seed=seed, noise=noise, progress=False, agent_name="rl")
+    side = cfg.selfplay.side_by_side  # as self-play plays its games
+    res = evaluate(
+        agent,
+        games=games,
+        seed=seed,
+        noise=noise,
+        progress=False,
+        agent_name="rl",
+        side_by_side=side,
+    )
     res["iteration"] = run.iteration
     shown = [res]
     if cfg.train.compare_mcts:
@@ -449,6 +458,7 @@ def _eval(run: Run, games: int, tag: str) -> dict:
             noise=noise,
             progress=False,
             agent_name="mcts",
+            side_by_side=side,
         )
         res["mcts"] = base
         shown.append(base)

@@ -146,6 +146,7 @@ def cmd_eval(args) -> int:
         table=make_table(args.table),
         progress=not args.quiet,
         agent_name=args.agent,
+        side_by_side=args.side_by_side,
     )
     with Outputs() as out:  # the JSON and its PNG, both or neither
         if args.json:
@@ -344,6 +345,14 @@ def add_eval(sub) -> None:
         "with mcts's budget unless told to use the one it was trained with)",
     )
     e.add_argument("--games", type=_positive, default=200, help="games to play (200)")
+    e.add_argument(
+        "--side-by-side",
+        type=_positive,
+        default=1,
+        metavar="B",
+        help="play B games at a time, their searches' simulations and network passes merged "
+        "(faster; the same games; ms/decision is then wall time over decisions) (1)",
+    )
     e.add_argument(
         "--seed",
         type=_seed,

@@ -169,6 +169,7 @@ def test_the_shortest_trace_step_is_accepted(tmp_path):
         (["eval", "--seed", "-1"], "--seed"),
         (["eval", "--seed", str(2**64)], "--seed"),
         (["eval", "--games", "0"], "--games"),
+        (["eval", "--side-by-side", "0"], "--side-by-side"),
         (["play", "--seed", "-1", "--output", "OUT/g.gif"], "--seed"),
     ],
 )
@@ -340,6 +341,18 @@ def test_eval_makes_folders_and_writes_the_json_and_png(tmp_path):
     assert json.loads(js.read_text())["games"] == 1
     assert png.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n" and png.stat().st_size > 10_000
     assert os.listdir(png.parent) == ["h.png"]
+
+
+def test_eval_side_by_side_plays_the_same_games(tmp_path):
+    out = {}
+    for side in ("1", "3"):
+        js = tmp_path / f"e{side}.json"
+        args = ["eval", "--agent", "mcts:max_steps=20", "--games", "4", "--seed", "2"]
+        assert main([*args, "--side-by-side", side, "--quiet", "--json", str(js)]) == 0
+        out[side] = json.loads(js.read_text())
+    for key in ("run_out_rate", "consecutive_hist", "shots"):
+        assert out["1"][key] == out["3"][key], key
+    assert out["1"]["shots"] > 4  # some runs went on: the searches did more than one shot
 
 
 def test_ctrl_c_while_eval_plots_leaves_neither_file(tmp_path, monkeypatch, capsys):
