@@ -29,6 +29,9 @@ selfplay:
   noise: fastfiz
   replay_tuples: 8
   games_per_iteration: 8
+  # An iteration's 8 games side by side: their searches' simulations and network passes
+  # merged (1.24x games/hour on this 2-core CPU, bench_learn; more on a GPU).
+  side_by_side: 8
   max_macros: 6
   sweep: true
   # The paper's spread: the players' wider default under noise (2) was measured at mcts's
