@@ -39,3 +39,18 @@ def two_shot_game(table):
     g, shot = play_shot(g, [natural_speed(m), m.phi, 0, 0, 0], table=table, trace=True)
     shot.macro = m
     return [brk, shot]
+
+
+def random_micros(k, seed):
+    """[k, 5] micros (dpsi, V0, theta, a, b) drawn around the default shot: aim within a
+    fraction of a degree, any speed of 1-5 m/s, elevation up to 10 degrees, small spin."""
+    rng = np.random.default_rng(seed)
+    return np.column_stack(
+        [
+            rng.normal(0, 0.3, k),
+            rng.uniform(1.0, 5.0, k),
+            rng.uniform(0, 10, k),
+            rng.normal(0, 0.2, k),
+            rng.normal(0, 0.2, k),
+        ]
+    )

@@ -3,6 +3,7 @@ referee on real shots, and that batching never changes what the planner decides.
 
 import numpy as np
 import pytest
+from helpers import random_micros
 
 from ninepool_ti import make_table
 from ninepool_ti.game import HeuristicEvaluator, rules
@@ -25,19 +26,6 @@ def state():
             return root
 
 
-def _micros(k, seed):
-    rng = np.random.default_rng(seed)
-    return np.column_stack(
-        [
-            rng.normal(0, 0.3, k),
-            rng.uniform(1.0, 5.0, k),
-            rng.uniform(0, 10, k),
-            rng.normal(0, 0.2, k),
-            rng.normal(0, 0.2, k),
-        ]
-    )
-
-
 def _same(a, b):
     np.testing.assert_array_equal(a[1], b[1])
     np.testing.assert_array_equal(a[2], b[2])
@@ -53,7 +41,7 @@ def test_a_mixed_batch_is_the_per_macro_calls_row_by_row(state):
     game = NineBall(T)
     assert isinstance(game, BatchMacroGame) and isinstance(game, NoisyMacroGame)
     om = game.macros(state)[:3]
-    micros = _micros(30, 0)
+    micros = random_micros(30, 0)
     owner = np.arange(30) % 3
     mixed = game.simulate_batch(state, [om[i] for i in owner], micros)
     for i in range(3):
@@ -74,7 +62,7 @@ def test_rewards_are_the_referees_on_simulated_shots(state):
     om = game.macros(state)
     k = 256
     owner = np.arange(k) % len(om)
-    micros = _micros(k, 1)
+    micros = random_micros(k, 1)
     acts = micros_to_actions([om[i] for i in owner], micros)
     on = np.repeat(state.on_table[None], k, 0)
     res = simulate_shots(np.repeat(state.balls[None], k, 0), on, acts, table=T)
@@ -89,7 +77,7 @@ def test_noisy_batches_are_a_function_of_the_seed(state):
     game = NineBall(T, noise="fastfiz")
     om = game.macros(state)[:2]
     rows = [om[0], om[1]] * 8
-    micros = _micros(16, 2)
+    micros = random_micros(16, 2)
     a = game.simulate_noisy_batch(state, rows, micros, seed=11)
     b = game.simulate_noisy_batch(state, rows, micros, seed=11)
     c = game.simulate_noisy_batch(state, rows, micros, seed=12)

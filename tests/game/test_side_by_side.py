@@ -3,6 +3,7 @@ one, in fewer and larger launches."""
 
 import numpy as np
 import pytest
+from helpers import random_micros
 
 from ninepool_ti import make_table
 from ninepool_ti.agents import make_agent
@@ -27,29 +28,16 @@ def _roots(n):
     return out
 
 
-def _micros(k, seed):
-    rng = np.random.default_rng(seed)
-    return np.column_stack(
-        [
-            rng.normal(0, 0.3, k),
-            rng.uniform(1.0, 5.0, k),
-            rng.uniform(0, 10, k),
-            rng.normal(0, 0.2, k),
-            rng.normal(0, 0.2, k),
-        ]
-    )
-
-
 def _calls(pairs):
     calls = []
     for i, (game, root) in enumerate(pairs):
         ms = list(game.macros(root))
         rows = [ms[j % len(ms)] for j in range(5)]
         calls += [
-            (game, "simulate", (root, ms[0], _micros(3, i))),
-            (game, "simulate_batch", (root, rows, _micros(5, 10 + i))),
-            (game, "simulate_noisy_batch", (root, rows, _micros(5, 20 + i), 77 + i)),
-            (game, "simulate_noisy", (root, ms[-1], _micros(4, 30 + i), 5)),
+            (game, "simulate", (root, ms[0], random_micros(3, i))),
+            (game, "simulate_batch", (root, rows, random_micros(5, 10 + i))),
+            (game, "simulate_noisy_batch", (root, rows, random_micros(5, 20 + i), 77 + i)),
+            (game, "simulate_noisy", (root, ms[-1], random_micros(4, 30 + i), 5)),
         ]
     return calls
 
