@@ -79,19 +79,20 @@ class RLAgent(PlannerAgent):
         max_trials: int = 0,
         budget: str = "",
         explore: float | None = None,
+        value: str = "none",
     ):
         if budget not in ("", "mcts", "checkpoint"):
             raise ConfigError(
                 f"agent 'rl' option 'budget' must be 'mcts' or 'checkpoint', not {budget!r}"
             )
-        for key, value in (
+        for key, count in (
             ("batch_size", batch_size),
             ("max_steps", max_steps),
             ("robust", robust),
             ("max_macros", max_macros),
         ):
-            if value < 0:
-                raise ConfigError(f"agent 'rl' option {key!r} must be >= 0, not {value}")
+            if count < 0:
+                raise ConfigError(f"agent 'rl' option {key!r} must be >= 0, not {count}")
         if max_trials < -1:
             raise ConfigError(f"agent 'rl' option 'max_trials' must be >= -1, not {max_trials}")
         asked_macros = max_macros
@@ -116,7 +117,9 @@ class RLAgent(PlannerAgent):
         search = dataclasses.replace(search, **{k: v for k, v in change.items() if v})
         if max_trials:
             search = dataclasses.replace(search, max_trials=None if max_trials < 0 else max_trials)
-        super().__init__(for_noise(search, noise), noise, max_macros or 8, sweep, explore=explore)
+        super().__init__(
+            for_noise(search, noise), noise, max_macros or 8, sweep, explore=explore, value=value
+        )
         self.net = net
         self.device = device
         self.explore_eps = 0.0  # self-play: chance of a random macro of Omega(s) instead of A*

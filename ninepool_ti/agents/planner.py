@@ -17,6 +17,7 @@ from ninepool_ti.agents.registry import register
 from ninepool_ti.errors import ConfigError
 from ninepool_ti.game.heuristics import HeuristicEvaluator
 from ninepool_ti.game.search_game import NineBall, micros_to_actions
+from ninepool_ti.game.value import ValueEvaluator, load_value
 from ninepool_ti.physics.noise import is_noisy
 from search import Decision, SearchConfig, plan_steps, run_steps
 
@@ -58,7 +59,9 @@ def for_noise(config: SearchConfig, noise) -> SearchConfig:
 class PlannerAgent(Agent):
     """The planner with ``evaluator_for(table)`` on ``NineBall(table, noise, ...)``.
     ``explore`` scales the trials' exploration around the policy's micro (``MICRO_SIGMA``);
-    None: ``NOISY_EXPLORE`` under noise, 1 without (``explore_for``)."""
+    None: ``NOISY_EXPLORE`` under noise, 1 without (``explore_for``). ``value``: the value
+    of the positions a trial leaves (``game.value.load_value``): ``"none"`` the evaluator's
+    own max Q, ``"runout"`` the fitted run-out value that ships, or a model file."""
 
     def __init__(
         self,
@@ -68,8 +71,11 @@ class PlannerAgent(Agent):
         sweep: bool = False,
         noisy_trials: bool = False,
         explore: float | None = None,
+        value: str = "none",
     ):
         self.explore = explore_for(explore, noise)
+        self.value = load_value(value)
+        self._valued = None  # the ValueEvaluator over the last base evaluator
         self.config = config
         self.game_noise = noise if is_noisy(noise) else None
         self.max_macros = max_macros
@@ -96,8 +102,18 @@ class PlannerAgent(Agent):
             explore=self.explore,
         )
         root = game.root(state.balls, state.on_table)
-        d = yield from plan_steps(game, self.evaluator_for(table), root, self.config, rng=seed)
+        d = yield from plan_steps(game, self.search_evaluator(table), root, self.config, rng=seed)
         return d, game
+
+    def search_evaluator(self, table):
+        """``evaluator_for(table)``, valued by ``value`` where the agent has one (one wrapper
+        per base evaluator, so that searches side by side merge their calls)."""
+        base = self.evaluator_for(table)
+        if self.value is None:
+            return base
+        if self._valued is None or self._valued.base is not base:
+            self._valued = ValueEvaluator(base, self.value)
+        return self._valued
 
     def choose_macro(self, d: Decision, game: NineBall, rng):
         """The macro to play: the planner's A*."""
@@ -134,6 +150,7 @@ class MCTSAgent(PlannerAgent):
         seed: int = 0,
         sweep: bool = True,
         explore: float | None = None,
+        value: str = "none",
     ):
         noisy = is_noisy(noise)
         # Under execution noise the search ranks its best candidates by replays under noise.
@@ -146,7 +163,7 @@ class MCTSAgent(PlannerAgent):
             # A sweep macro's policy is an exact shot found by simulation: try it as is.
             mean_first=sweep,
         )
-        super().__init__(config, noise, max_macros, sweep, noisy_trials, explore)
+        super().__init__(config, noise, max_macros, sweep, noisy_trials, explore, value)
         sigma = sigma_deg if sigma_deg is not None else (0.3 if noisy else 0.1)
         self.evaluator = HeuristicEvaluator(sigma)
 

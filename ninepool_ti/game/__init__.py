@@ -1,7 +1,8 @@
 """Nine-ball on top of the physics: WPA rules, the game state, racks, Omega(s), the paper's
-feature planes, the run-out protocol and the game as the search library sees it."""
+feature planes, the run-out protocol, the game as the search library sees it and the learned
+run-out value of a position."""
 
-from ninepool_ti.game import features, omega, rules
+from ninepool_ti.game import features, omega, rules, value
 from ninepool_ti.game.heuristics import HeuristicEvaluator, default_micros, heuristic_q
 from ninepool_ti.game.omega import Macro, MacroSet, macros, macros_batch
 from ninepool_ti.game.racks import rack_nine, random_actions, random_layouts
@@ -44,6 +45,7 @@ __all__ = [
     "macros",
     "macros_batch",
     "features",  # the module: features.features(...), features.N_PLANES
+    "value",  # the module: the run-out value V(s) (value.RunOutValue, value.ValueEvaluator)
     "NineBall",
     "NineState",
     "micros_to_actions",

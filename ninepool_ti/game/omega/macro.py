@@ -119,6 +119,16 @@ class MacroSet(Sequence):
         """[len] the difficulties, easiest first (a read-only view)."""
         return self._cols.difficulty[self._lo : self._hi]
 
+    @property
+    def kind_codes(self) -> np.ndarray:
+        """[len] each macro's kind as an index into ``KERNEL_KINDS``, easiest first, without
+        building the objects."""
+        cols, lo, hi = self._cols, self._lo, self._hi
+        if cols._raw is not None:  # not built yet: read the candidate rows' kind column
+            order, cand = cols._raw[0], cols._raw[3]
+            return np.asarray(cand[order[lo:hi], 0], dtype=np.int64)
+        return np.asarray(cols._lists[0][lo:hi], dtype=np.int64)
+
     def _list(self) -> list:
         if self._items is None:
             self._items = self._cols.macros(self._lo, self._hi, self._target)
@@ -149,6 +159,19 @@ def difficulties(macros) -> np.ndarray:
     if d is not None:
         return d
     return np.array([m.difficulty for m in macros], dtype=np.float64)
+
+
+def kind_codes(macros) -> np.ndarray:
+    """[len(macros)] each macro's kind as an index into ``KERNEL_KINDS`` (a ``MacroSet``'s
+    without building its objects); ``len(KERNEL_KINDS)`` for any other kind (a safety)."""
+    k = getattr(macros, "kind_codes", None)
+    if k is not None:
+        return k
+    other = len(KERNEL_KINDS)
+    return np.array(
+        [KERNEL_KINDS.index(m.kind) if m.kind in KERNEL_KINDS else other for m in macros],
+        dtype=np.int64,
+    )
 
 
 def natural_speed(macro: Macro, arrive: float = 0.5, params=DEFAULT) -> float:
