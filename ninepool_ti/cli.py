@@ -2,7 +2,8 @@
 
 Subcommands are found through the ``ninepool.commands`` entry-point group: each entry point
 is a function ``add(subparsers)`` that adds its parser (with ``command``) and sets ``func``.
-This package registers simulate, render, eval, play and features; ``learn`` registers train.
+This package registers simulate, render, eval, play, features and fit-value; ``learn``
+registers train.
 """
 
 from __future__ import annotations
@@ -14,10 +15,12 @@ import os
 import sys
 from importlib.metadata import entry_points
 
+import numpy as np
+
 from ninepool_ti import __version__
 from ninepool_ti.agents import make_agent
 from ninepool_ti.errors import InputError, NinepoolError, names
-from ninepool_ti.game import evaluate, macros, play_run
+from ninepool_ti.game import evaluate, macros, play_run, value
 from ninepool_ti.game.features import feature_sheet
 from ninepool_ti.io.animation import game_picture, render_game
 from ninepool_ti.io.html import HTML_SUFFIXES, write_replay, write_shot_page
@@ -256,6 +259,54 @@ class Parser(argparse.ArgumentParser):
         self.exit(2, f"{self.prog}: error: {message} (see {self.prog} --help)\n")
 
 
+def cmd_fit_value(args) -> int:
+    check_output(args.out, "--out", (".json",))
+    noise = _noise(args.noise, "--noise")
+    _set_arch(args)
+    agent = _make_agent(args)
+    bar = None
+    if not args.quiet:
+        from tqdm import tqdm  # optional heavy dependency: loaded only for a progress bar
+
+        bar = tqdm(total=args.games, desc=f"fit-value {args.agent}", unit="game")
+    X, y, _, results = value.collect(
+        agent,
+        range(args.games),
+        args.seed,
+        noise,
+        make_table(args.table),
+        side_by_side=args.side_by_side,
+        on_game=None if bar is None else (lambda r: bar.update(1)),
+    )
+    if bar is not None:
+        bar.close()
+    if y.min(initial=0.0) == y.max(initial=0.0):
+        raise InputError(
+            f"all {len(y)} positions of the {args.games} games had one outcome: "
+            "play more games (--games) to fit a value"
+        )
+    run_out = float(np.mean([r.run_out for r in results]))
+    provenance = {
+        "agent": args.agent,
+        "games": args.games,
+        "seed": args.seed,
+        "noise": args.noise,
+        "table": args.table,
+        "positions": int(len(y)),
+        "run_out_rate": run_out,
+        "positions_that_ran_out": float(y.mean()),
+        "command": "ninepool " + " ".join(args.argv),
+    }
+    if getattr(agent, "value", None) is not None:  # the model it searched with, whole
+        provenance["searched_with_value"] = agent.value.record()
+    write_json_atomic(args.out, value.RunOutValue(value.fit(X, y), provenance).record())
+    print(
+        f"{args.agent} ({args.noise}): run-out {run_out:.1%} over {args.games} games; "
+        f"V fitted to {len(y)} positions ({y.mean():.1%} of them ran out); wrote {args.out}"
+    )
+    return 0
+
+
 def command(sub, name: str, help_: str, func) -> argparse.ArgumentParser:
     """Add subcommand ``name`` (its ``--help`` shows ``help_`` and the conventions)."""
     sp = sub.add_parser(
@@ -418,12 +469,39 @@ def add_features(sub) -> None:
     f.add_argument("--output", required=True, help="PNG sheet to write (.png)")
 
 
+def add_fit_value(sub) -> None:
+    f = command(
+        sub,
+        "fit-value",
+        "learn a run-out value V(s) from AGENT's games: every position it shot from is "
+        "labelled by whether its game ran out, and a logistic model over the position's "
+        "features (ninepool_ti.game.value) is fitted to them; writes it as JSON, which "
+        "--agent mcts:value=FILE (or rl:value=FILE) then searches with",
+        cmd_fit_value,
+    )
+    f.add_argument("--agent", default="mcts", help="the player whose games are fitted (mcts)")
+    f.add_argument("--games", type=_positive, default=6000, help="games to play (6000)")
+    f.add_argument("--seed", type=_seed, default=5001, help="seed in [0, 2^64) (5001)")
+    f.add_argument("--noise", default="fastfiz", help="execution noise (fastfiz)")
+    f.add_argument(
+        "--side-by-side", type=_positive, default=16, metavar="B", help="games at a time (16)"
+    )
+    f.add_argument("--out", required=True, help="the model to write (.json)")
+    f.add_argument(
+        "--checkpoint", help="rl only: a training checkpoint or weights file (the shipped)"
+    )
+    f.add_argument("--table", choices=["9ft", "7ft"], default="9ft")
+    f.add_argument("--arch", choices=["cpu", "cuda"], help="Taichi backend")
+    f.add_argument("--quiet", action="store_true", help="no progress bar")
+
+
 BUILTIN = {
     "simulate": add_simulate,
     "render": add_render,
     "eval": add_eval,
     "play": add_play,
     "features": add_features,
+    "fit-value": add_fit_value,
 }
 
 
