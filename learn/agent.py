@@ -59,6 +59,11 @@ class RLAgent(PlannerAgent):
     settings: ``rl:budget=checkpoint,max_steps=200``. ``explore`` scales the trials'
     exploration around pi(s, A) (1: the paper's scales; below 1 the search stays nearer the
     learned micro; by default ``NOISY_EXPLORE`` under noise, 1 without, as for ``mcts``).
+    ``value``: the value of the positions a trial leaves (``ninepool_ti.game.value``):
+    ``"runout"`` the fitted run-out value that ships, ``"none"`` the net's max Q, or a model
+    file; by default ``runout`` for a player loaded from a file (the shipped weights or
+    ``checkpoint``: 25.5% against 20.0% without it on 1,000 paired games, docs/learning.md)
+    and ``none`` given ``net`` (self-play and the training run's own evaluation).
     """
 
     name = "rl"
@@ -79,8 +84,10 @@ class RLAgent(PlannerAgent):
         max_trials: int = 0,
         budget: str = "",
         explore: float | None = None,
-        value: str = "none",
+        value: str = "",
     ):
+        if not value:  # a player from a file: with the run-out value; self-play's: without
+            value = "runout" if net is None else "none"
         if budget not in ("", "mcts", "checkpoint"):
             raise ConfigError(
                 f"agent 'rl' option 'budget' must be 'mcts' or 'checkpoint', not {budget!r}"

@@ -194,9 +194,17 @@ def test_the_value_option_changes_the_search_and_plays_side_by_side():
     assert differ >= 1
 
 
-def test_rl_takes_the_value_option_too():
-    assert make_agent("rl:value=runout", noise="fastfiz").value is not None
-    assert make_agent("rl", noise="fastfiz").value is None
+def test_rl_from_a_file_searches_with_the_shipped_value_unless_told():
+    from learn.agent import RLAgent
+    from learn.nets import SMALL, build_net
+
+    shipped = value.load_value("runout").weights
+    assert np.array_equal(make_agent("rl", noise="fastfiz").value.weights, shipped)
+    assert make_agent("rl:value=none", noise="fastfiz").value is None
+    # Given a net (self-play, a training run's own evaluation): none unless asked.
+    net = build_net(SMALL, q_residual=True, policy_residual=True)
+    assert RLAgent(net=net, noise="fastfiz").value is None
+    assert RLAgent(net=net, noise="fastfiz", value="runout").value is not None
 
 
 def test_a_bad_value_option_is_one_line():

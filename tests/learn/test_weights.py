@@ -87,11 +87,18 @@ def test_rl_without_a_checkpoint_plays_the_shipped_weights():
     # The JSON beside it: the same record plus the paired evaluation of these parameters.
     side = json.loads(Path(weights.DEFAULT).with_suffix(".json").read_text())
     assert side["sha256"] == prov["sha256"] and side["evaluation"]["games"] >= 500
-    assert {"rl (shipped)", "mcts"} <= {row["agent"] for row in side["evaluation"]["agents"]}
+    rows = {row["agent"]: row for row in side["evaluation"]["agents"]}
+    assert {"rl (shipped)", "rl (shipped), no value", "mcts"} <= set(rows)
     agent = RLAgent(noise="fastfiz")
-    assert agent.config.robust > 0
+    assert agent.config.robust > 0 and agent.value is not None  # the shipped run-out value
     r = play_run(agent, 0, 3, "fastfiz")
     assert r.shots >= 1
+    # The record is of the default player: it replays its first games of the evaluation
+    # (games 1-3 went otherwise without the value).
+    ev, want = side["evaluation"], rows["rl (shipped)"]
+    for g in range(4):
+        r = play_run(agent, g, ev["seed"], ev["noise"])
+        assert (r.run_out, r.pocketed) == (want["run_out"][g], want["pocketed"][g]), g
 
 
 def test_rl_with_the_mcts_budget_searches_as_mcts_does():
