@@ -18,6 +18,7 @@ from learn.net_evaluator import NetEvaluator
 from learn.nets import build_net
 from ninepool_ti import ConfigError
 from ninepool_ti.agents import MCTSAgent, PlannerAgent, for_noise
+from ninepool_ti.physics import is_noisy
 from search import SearchConfig
 
 
@@ -62,8 +63,9 @@ class RLAgent(PlannerAgent):
     ``value``: the value of the positions a trial leaves (``ninepool_ti.game.value``):
     ``"runout"`` the fitted run-out value that ships, ``"none"`` the net's max Q, or a model
     file; by default ``runout`` for a player loaded from a file (the shipped weights or
-    ``checkpoint``: 25.5% against 20.0% without it on 1,000 paired games, docs/learning.md)
-    and ``none`` given ``net`` (self-play and the training run's own evaluation).
+    ``checkpoint``) under noise (25.5% against 20.0% without it on 1,000 paired games under
+    fastfiz, docs/learning.md), ``none`` without noise (not measured there) and given ``net``
+    (self-play and the training run's own evaluation).
     """
 
     name = "rl"
@@ -86,8 +88,8 @@ class RLAgent(PlannerAgent):
         explore: float | None = None,
         value: str = "",
     ):
-        if not value:  # a player from a file: with the run-out value; self-play's: without
-            value = "runout" if net is None else "none"
+        if not value:  # from a file under noise: the run-out value (fitted under fastfiz)
+            value = "runout" if net is None and is_noisy(noise) else "none"
         if budget not in ("", "mcts", "checkpoint"):
             raise ConfigError(
                 f"agent 'rl' option 'budget' must be 'mcts' or 'checkpoint', not {budget!r}"

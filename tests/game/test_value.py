@@ -201,6 +201,7 @@ def test_rl_from_a_file_searches_with_the_shipped_value_unless_told():
     shipped = value.load_value("runout").weights
     assert np.array_equal(make_agent("rl", noise="fastfiz").value.weights, shipped)
     assert make_agent("rl:value=none", noise="fastfiz").value is None
+    assert make_agent("rl", noise="none").value is None  # fitted under noise: not used without
     # Given a net (self-play, a training run's own evaluation): none unless asked.
     net = build_net(SMALL, q_residual=True, policy_residual=True)
     assert RLAgent(net=net, noise="fastfiz").value is None
