@@ -280,7 +280,7 @@ def cmd_fit_value(args) -> int:
     )
     if bar is not None:
         bar.close()
-    if y.min(initial=0.0) == y.max(initial=0.0):
+    if len(y) == 0 or y.min() == y.max():  # all lost, or all run out: nothing to fit
         raise InputError(
             f"all {len(y)} positions of the {args.games} games had one outcome: "
             "play more games (--games) to fit a value"

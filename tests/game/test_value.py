@@ -238,6 +238,20 @@ def test_fit_value_writes_a_model_that_eval_searches_with(tmp_path, capsys):
     assert kept == json.loads(out.read_text())
 
 
+@pytest.mark.parametrize("outcome", [0.0, 1.0])
+def test_fit_value_refuses_games_of_one_outcome(tmp_path, capsys, monkeypatch, outcome):
+    def one_outcome(agent, games, *args, **kw):
+        X = np.zeros((5, len(value.FEATURES)))
+        return X, np.full(5, outcome), np.arange(5), []
+
+    monkeypatch.setattr(value, "collect", one_outcome)
+    out = tmp_path / "v.json"
+    assert main(["fit-value", "--games", "5", "--out", str(out), "--quiet"]) == 2
+    err = capsys.readouterr().err.strip()
+    assert "one outcome" in err and len(err.splitlines()) == 1
+    assert not out.exists()
+
+
 @pytest.mark.parametrize(
     "extra,says",
     [
