@@ -107,8 +107,8 @@ def run_batch(steps: Iterable[collections.abc.Generator], window: Optional[int] 
 def _group_key(request: Call) -> Optional[tuple]:
     """What a call may be merged with, or None for a call made alone."""
     target, method = request.target, request.method
-    if method == "q":
-        return ("q", id(target))
+    if method in ("q", "best_q"):
+        return (method, id(target))
     if method == "policy" and callable(getattr(target, "policy_batch", None)):
         return ("policy", id(target))
     if method in MERGEABLE_GAME_METHODS:
@@ -130,8 +130,8 @@ def _make_calls(calls: List[Tuple[int, Call]]) -> List[Tuple[int, Any]]:
         if len(members) == 1:
             i, request = members[0]
             out.append((i, getattr(request.target, request.method)(*request.args)))
-        elif key[0] == "q":
-            out += _merged_q(members)
+        elif key[0] in ("q", "best_q"):
+            out += _merged_q(members, key[0])
         elif key[0] == "policy":
             got = members[0][1].target.policy_batch(
                 [r.args[0] for _, r in members], [r.args[1] for _, r in members]
@@ -147,15 +147,17 @@ def _make_calls(calls: List[Tuple[int, Call]]) -> List[Tuple[int, Any]]:
     return out
 
 
-def _merged_q(members: List[Tuple[int, Call]]) -> List[Tuple[int, Any]]:
-    """One ``evaluator.q`` over the states of every member call, split back per call."""
+def _merged_q(members: List[Tuple[int, Call]], method: str = "q") -> List[Tuple[int, Any]]:
+    """One ``evaluator.q`` (or ``best_q``) over the states of every member call, split back
+    per call."""
     target = members[0][1].target
     states: List[Any] = []
     macros: List[Any] = []
     for _, request in members:
         states += list(request.args[0])
         macros += list(request.args[1])
-    values = _exactly(target.q(states, macros), len(states), "evaluator.q", "states")
+    got = getattr(target, method)(states, macros)
+    values = _exactly(got, len(states), f"evaluator.{method}", "states")
     out, start = [], 0
     for i, request in members:
         n = len(request.args[0])

@@ -63,6 +63,7 @@ class SearchStats:
     simulated_rows: int = 0  # micros simulated by those calls, discarded ones included
     noisy_simulate_calls: int = 0  # calls to game.simulate_noisy (robust option)
     q_calls: int = 0  # calls to evaluator.q
+    best_q_calls: int = 0  # calls to evaluator.best_q (optional: next states' max Q only)
     policy_calls: int = 0  # calls to evaluator.policy
     batches: int = 0  # root batches proposed
     discarded_trials: int = 0  # root trials simulated after the stopping trial
@@ -309,7 +310,7 @@ def plan_steps(
         outcome = yield from _simulate_grouped(
             game, state, macros, macro_index, micros, stats, simulate_batch
         )
-        next_values = yield from _evaluate_next(game, evaluator, outcome, stats)
+        next_values = yield from _evaluate_next(game, evaluator, outcome, stats, priors=depth2)
         if depth2:
             second = yield from _second_level_batch(
                 game, evaluator, outcome, next_values, config, second_rng, stats
@@ -438,6 +439,23 @@ def _q(
     return checked
 
 
+def _best_q(
+    evaluator: Evaluator,
+    states: Sequence[Any],
+    macros_per_state: Sequence[Sequence[Any]],
+    stats: SearchStats,
+) -> List[float]:
+    """``evaluator.best_q`` checked: ``B`` finite floats, ``max_A Q(s, A)`` of each state."""
+    stats.best_q_calls += 1
+    out = yield from call(evaluator, "best_q", states, macros_per_state)
+    values = np.asarray(out, dtype=np.float64)
+    if values.shape != (len(states),):
+        raise ValueError(f"evaluator.best_q returned shape {values.shape}, want ({len(states)},)")
+    if not np.isfinite(values).all():
+        raise ValueError("evaluator.best_q returned non-finite values")
+    return values.tolist()
+
+
 def _policy(
     evaluator: Evaluator, state: Any, macros: Sequence[Any], dim: int, stats: SearchStats
 ) -> np.ndarray:
@@ -516,15 +534,23 @@ def _simulate_grouped(
     return _Outcome(next_states, rewards, terminal)
 
 
-def _evaluate_next(game: MacroGame, evaluator: Evaluator, outcome: _Outcome, stats: SearchStats):
-    """Macros and ``Q`` of every non-terminal next state, in ONE ``evaluator.q`` call.
+def _evaluate_next(
+    game: MacroGame,
+    evaluator: Evaluator,
+    outcome: _Outcome,
+    stats: SearchStats,
+    priors: bool = True,
+):
+    """Macros and ``Q`` of every non-terminal next state, in ONE ``evaluator.q`` call; with
+    ``priors=False`` (only the best values are wanted) ONE ``evaluator.best_q`` call where the
+    evaluator has it, the priors then left None.
 
     A non-terminal state with no macro gets no continuation, like a terminal one.
     """
     terminal = outcome.terminal.tolist()
     k = len(terminal)
     macros: List[Optional[Sequence[Any]]] = [None] * k
-    priors: List[Optional[np.ndarray]] = [None] * k
+    prior_values: List[Optional[np.ndarray]] = [None] * k
     best = [0.0] * k
     live = []
     for j, done in enumerate(terminal):
@@ -537,14 +563,20 @@ def _evaluate_next(game: MacroGame, evaluator: Evaluator, outcome: _Outcome, sta
         if len(options):
             macros[j] = options
             live.append(j)
-    if live:
+    if live and not priors and callable(getattr(evaluator, "best_q", None)):
+        values = yield from _best_q(
+            evaluator, [outcome.next_states[j] for j in live], [macros[j] for j in live], stats
+        )
+        for j, value in zip(live, values):
+            best[j] = value
+    elif live:
         q_values = yield from _q(
             evaluator, [outcome.next_states[j] for j in live], [macros[j] for j in live], stats
         )
         for j, values in zip(live, q_values):
-            priors[j] = values
+            prior_values[j] = values
             best[j] = float(values.max())  # numpy's max (Python's differs on -0.0 vs 0.0)
-    return _NextValues(macros, priors, best)
+    return _NextValues(macros, prior_values, best)
 
 
 def _second_level_batch(
@@ -599,7 +631,7 @@ def _second_level_batch(
         np.concatenate([p[6].rewards for p in pending]),
         np.concatenate([p[6].terminal for p in pending]),
     )
-    best = (yield from _evaluate_next(game, evaluator, merged, stats)).best
+    best = (yield from _evaluate_next(game, evaluator, merged, stats, priors=False)).best
     values_all = merged.rewards + config.gamma * np.where(merged.terminal, 0.0, best)
     for n, (j, options, prior, policy, index, micros, out) in enumerate(pending):
         values = values_all[n * budget : (n + 1) * budget]
@@ -777,7 +809,7 @@ def _robust_values(
     else:
         result = yield from call(game, "simulate_noisy", state, macro, rows, seed)
         outcome = _check_outcome(result, len(rows), "simulate_noisy")
-    best = (yield from _evaluate_next(game, evaluator, outcome, stats)).best
+    best = (yield from _evaluate_next(game, evaluator, outcome, stats, priors=False)).best
     values = outcome.rewards + config.gamma * np.where(outcome.terminal, 0.0, best)
     replays = RobustReplays(
         candidate=np.repeat(np.arange(len(candidates), dtype=np.int64), draws),

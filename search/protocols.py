@@ -182,3 +182,9 @@ class Evaluator(Protocol):
         Means outside ``micro_space`` are allowed; proposals are clipped after the noise.
         """
         ...
+
+    # Optional: ``best_q(states, macros_per_state)``, ``B`` floats ``max_A Q(states[i], A)``.
+    # Where the search needs only a next state's best value (its trials without a second-level
+    # search, the second level's own next states, the noisy replays) it calls ``best_q`` when
+    # the evaluator has one, ``q`` otherwise: an evaluator that knows a state's value without
+    # valuing each macro (a learned V(s), say) saves the per-macro work there.

@@ -180,3 +180,72 @@ def test_a_config_is_not_changed_by_searching_side_by_side():
     before = dataclasses.asdict(config)
     plan_batch(PuttingGame(), HeuristicEvaluator(), _roots(2), config, rngs=[0, 1])
     assert dataclasses.asdict(config) == before
+
+
+class BestQPutting(HeuristicEvaluator):
+    """The putting heuristic with ``best_q`` (its ``max_A Q``); logs which states each method
+    was asked about."""
+
+    def __init__(self):
+        self.q_states, self.best_q_states = [], []
+
+    def q(self, states, macros_per_state):
+        self.q_states += [id(s) for s in states]
+        return super().q(states, macros_per_state)
+
+    def best_q(self, states, macros_per_state):
+        self.best_q_states += [id(s) for s in states]
+        return [float(v.max()) for v in super().q(states, macros_per_state)]
+
+
+class PuttAgain(PuttingGame):
+    """The putting game where a stone that stops short of the target, not lost, may be putted
+    again: those shots are not terminal, so the search values their next states."""
+
+    def _as_result(self, state, final, reward):
+        next_states, reward, _ = super()._as_result(state, final, reward)
+        return next_states, reward, (reward > 0) | (reward <= -1.0)
+
+
+@pytest.mark.parametrize("name", list(CONFIGS))
+def test_an_evaluator_with_best_q_is_asked_q_of_what_needs_each_macro_only(name):
+    """Where the search needs only a next state's best value it calls ``best_q``: the same
+    decisions as with ``q`` alone (best_q is its max here), alone and side by side; ``q`` is
+    asked of the roots, and of next states only where a second-level search ranks their
+    macros."""
+    config = CONFIGS[name]
+    roots = _roots(4, seed=5)
+    game = PuttAgain()
+    plain = [plan(game, HeuristicEvaluator(), s, config, rng=7 + i) for i, s in enumerate(roots)]
+    ev = BestQPutting()
+    with_best = [plan(game, ev, s, config, rng=7 + i) for i, s in enumerate(roots)]
+    for a, b in zip(plain, with_best):
+        _same(a, b)
+    assert sum(d.stats.best_q_calls for d in with_best) > 0
+    ids = {id(s) for s in roots}
+    if config.depth == 1:
+        assert set(ev.q_states) == ids  # every q call was a root's
+    else:
+        assert ids < set(ev.q_states)  # the second level's s' too, never their s''
+    assert not ids & set(ev.best_q_states)
+    merged = BestQPutting()
+    together = plan_batch(game, merged, roots, config, rngs=[7 + i for i in range(4)])
+    for a, b in zip(plain, together):
+        _same(a, b)
+
+
+def test_a_bad_best_q_says_what_is_wrong():
+    root = _roots(1)[0]
+
+    class Short(HeuristicEvaluator):
+        def best_q(self, states, macros_per_state):
+            return [0.0] * (len(states) - 1)
+
+    class NaN(HeuristicEvaluator):
+        def best_q(self, states, macros_per_state):
+            return [float("nan")] * len(states)
+
+    with pytest.raises(ValueError, match=r"evaluator.best_q returned shape \(\d+,\), want"):
+        plan(PuttAgain(), Short(), root, SearchConfig(batch_size=8), rng=0)
+    with pytest.raises(ValueError, match="evaluator.best_q returned non-finite values"):
+        plan(PuttAgain(), NaN(), root, SearchConfig(batch_size=8), rng=0)
