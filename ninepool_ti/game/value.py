@@ -223,16 +223,31 @@ class ValueEvaluator:
     def q(self, states, macros_per_state):
         out = [np.array(v, dtype=np.float64) for v in self.base.q(states, macros_per_state)]
         live = [i for i, v in enumerate(out) if len(v)]
-        if live:
-            X = features_batch(
-                [states[i].balls for i in live],
-                [states[i].on_table for i in live],
-                [macros_per_state[i] for i in live],
-            )
-            v = 2.0 * self.value.probability(X) - 1.0
-            for i, vi in zip(live, v.tolist()):
-                out[i] += vi - out[i].max()
+        for i, vi in zip(live, self._values(states, macros_per_state, live)):
+            # (Q - max Q) + v: the best macro is worth v exactly, as best_q says.
+            out[i] -= out[i].max()
+            out[i] += vi
         return out
+
+    def best_q(self, states, macros_per_state):
+        """``max_A`` of ``q``: 2 V(s) - 1 (0 for a state without macros), without calling the
+        base. The search's next states need only this (``search.protocols.Evaluator``), so a
+        net base runs on the root's states alone."""
+        out = np.zeros(len(states))
+        live = [i for i, m in enumerate(macros_per_state) if len(m)]
+        out[live] = self._values(states, macros_per_state, live)
+        return out
+
+    def _values(self, states, macros_per_state, live) -> np.ndarray:
+        """2 V(s) - 1 of ``states[i]`` for ``i`` in ``live``."""
+        if not live:
+            return np.zeros(0)
+        X = features_batch(
+            [states[i].balls for i in live],
+            [states[i].on_table for i in live],
+            [macros_per_state[i] for i in live],
+        )
+        return 2.0 * self.value.probability(X) - 1.0
 
     def __getattr__(self, name):  # policy, policy_batch, ...: the base's
         return getattr(self.base, name)

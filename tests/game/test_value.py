@@ -171,6 +171,33 @@ def test_the_evaluator_shifts_each_state_to_its_value_and_keeps_the_order():
     assert ev.q([], []) == []
 
 
+def test_the_evaluators_best_q_is_its_max_q_without_the_base():
+    """The search's next states ask ``best_q``: exactly each state's max of ``q`` (so the
+    search decides the same either way), 0 for a state without macros, and the base (a net,
+    say) is not called."""
+    states = _states(12, seed=5)
+    game = NineBall(T)
+    macros = [game.macros(s) for s in states]
+    macros[3] = []
+
+    class Counting(HeuristicEvaluator):
+        calls = 0
+
+        def q(self, states, macros_per_state):
+            Counting.calls += 1
+            return super().q(states, macros_per_state)
+
+    ev = value.ValueEvaluator(Counting(0.3), value.load_value("runout"))
+    best = ev.best_q(states, macros)
+    assert Counting.calls == 0
+    full = ev.q(states, macros)
+    assert best[3] == 0.0 and len(full[3]) == 0
+    assert [b for i, b in enumerate(best) if i != 3] == [
+        q.max() for i, q in enumerate(full) if i != 3
+    ]
+    assert -1.0 < min(best) and max(best) < 1.0
+
+
 def test_the_value_option_changes_the_search_and_plays_side_by_side():
     plain = make_agent("mcts:max_steps=40", noise="fastfiz")
     valued = make_agent("mcts:max_steps=40,value=runout", noise="fastfiz")
