@@ -146,6 +146,7 @@ class RLAgent(PlannerAgent):
             device=device,
             sweep=sp.sweep,
             explore=sp.explore or None,
+            value=sp.value,
         )
 
     def evaluator_for(self, table):

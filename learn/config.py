@@ -28,6 +28,7 @@ from learn.learner import BOOTSTRAPS, LearnerConfig, atomic_write
 from learn.nets import Q_RESIDUAL_FORMS, NetConfig
 from ninepool_ti import ConfigError, get_noise
 from ninepool_ti.game.features import N_PLANES, H, W
+from ninepool_ti.game.value import load_value
 from ninepool_ti.io import read_text
 from search import SearchConfig
 
@@ -83,6 +84,12 @@ class SelfPlayConfig:
     exploration_macro_eps: float = 0.0
     """Probability of playing a random macro of Omega(s) (with the search's micro) instead of
     A*, for exploration beyond the tree's own; 0 is the paper."""
+    value: str = "none"
+    """Beyond the paper: the run-out value V(s) the self-play search values its trials' next
+    states by, 2 V(s') - 1 instead of max Q(s', .) (the players' ``value`` option,
+    ``ninepool_ti.game.value``): "none", "runout" (the shipped model) or a model file from
+    ``ninepool fit-value``. The net then runs on the roots' states only. Pair with
+    ``learner.bootstrap: value`` so that Q learns toward the same values."""
 
 
 @dataclass
@@ -281,6 +288,14 @@ def _check_noise(spec, source: str) -> None:
         )
 
 
+def _check_value(spec: str, key: str, source: str) -> None:
+    """A run-out value option must be "none", "runout" or a readable model file."""
+    try:
+        load_value(spec)
+    except ConfigError as e:
+        raise ConfigError(f"{source}: {key}: {e}") from None
+
+
 def _check_net(net: NetConfig, source: str) -> None:
     """The net reads the planes the features draw."""
     want = {"in_planes": N_PLANES, "height": H, "width": W}
@@ -329,6 +344,9 @@ def from_dict(d: dict, source: str = "config") -> TrainConfig:
             raise ConfigError(f"{source}: section {sec}: {e}") from None
     _check_net(kw["net"], source)
     _check_noise(kw["selfplay"].noise, source)
+    _check_value(kw["selfplay"].value, "selfplay.value", source)
+    if kw["learner"].bootstrap == "value":
+        _check_value(kw["learner"].value, "learner.value", source)
     return TrainConfig(**kw)
 
 

@@ -42,10 +42,11 @@ from learn.replay_buffer import Batch
 from ninepool_ti import ConfigError
 from ninepool_ti.game import macros_batch
 from ninepool_ti.game.features import N_PLANES, P_PATH, H, W, features, pair_planes
+from ninepool_ti.game.value import features_batch, load_value
 from ninepool_ti.physics import Table, make_table
 
 CHECKPOINT_FORMAT = "ninepool-learner-1"
-BOOTSTRAPS = ("net", "prior")
+BOOTSTRAPS = ("net", "prior", "value")
 
 
 @dataclass
@@ -74,7 +75,12 @@ class LearnerConfig:
     the heuristic prior (``net.q_prior_sigma_deg``), a fixed value that does not pass
     through the net, so Q learns the one-step lookahead r + gamma max prior(s') and cannot
     drift with its own bootstrap (docs/learning.md: under noise the "net" bootstrap drifts
-    down to Q ~ -1 on every macro)."""
+    down to Q ~ -1 on every macro); "value" 2 V(s_{t+1}) - 1 of the run-out value ``value``
+    (``ninepool_ti.game.value``: the value the search gives next states with
+    ``selfplay.value``), which needs no pass through a net either."""
+    value: str = "runout"
+    """The run-out value of ``bootstrap: value``: "runout" (the shipped model) or a model file
+    written by ``ninepool fit-value``."""
 
     def __post_init__(self) -> None:
         self.betas = tuple(self.betas)
@@ -128,6 +134,8 @@ class Learner:
         high = torch.tensor(ncfg.micro_high, dtype=torch.float32, device=self.device)
         self._low, self._high, self._span = low, high, (high - low).clamp_min(1e-12)
         self._cur = _Planes()
+        # The run-out value of bootstrap "value" (a missing or bad file: a one-line error).
+        self.value = load_value(self.cfg.value) if self.cfg.bootstrap == "value" else None
 
     # ----- inputs ------------------------------------------------------------------------------
     def _tensor(self, a) -> torch.Tensor:
@@ -164,6 +172,19 @@ class Learner:
         )
         counts = np.array([len(o) for o in omega])
         boot[live[counts > 0]] = True
+        if self.value is not None:
+            # 2 V(s') - 1 from position features: no planes, no pass through a net.
+            rows = np.flatnonzero(counts > 0)
+            if len(rows):
+                X = features_batch(
+                    batch.next_balls[live[rows]],
+                    batch.next_on_table[live[rows]],
+                    [omega[i] for i in rows],
+                )
+                v[torch.from_numpy(live[rows]).to(self.device)] = torch.from_numpy(
+                    (2.0 * self.value.probability(X) - 1.0).astype(np.float32)
+                ).to(self.device)
+            return v, torch.from_numpy(boot).to(self.device)
         if counts.sum() > 0:
             flat = [m for o in omega for m in o]
             sigma = self.net.cfg.q_prior_sigma_deg

@@ -182,6 +182,35 @@ def test_the_prior_bootstrap_values_s_prime_by_the_heuristic_not_the_net():
         LearnerConfig(bootstrap="mc")
 
 
+def test_the_value_bootstrap_values_s_prime_by_the_run_out_value_not_the_net(tmp_path):
+    from ninepool_ti import ConfigError
+    from ninepool_ti.game.value import load_value, position_features
+
+    torch.manual_seed(3)
+    batch = simple_batch(12, seed=3, terminal_every=3, empty_every=3)
+    cfg = LearnerConfig(target_update=0, max_next_macros=3, bootstrap="value")
+    lrn = Learner(build_net(TINY), cfg, TABLE)
+    with torch.no_grad():  # Q well away from the prior: the targets must not see it
+        lrn.net.q_head.weight.normal_(0, 0.3)
+    y = lrn.compute_targets(batch).numpy()
+    v = load_value("runout")
+    want = batch.reward.astype(np.float64).copy()
+    for i in range(len(batch)):
+        if batch.terminal[i]:
+            continue
+        b, o = batch.next_balls[i], batch.next_on_table[i]
+        om = macros_batch(b[None], o[None], TABLE, max_per_state=3)[0]
+        if om:
+            p = v.probability(position_features(b, o, om)[None])[0]
+            want[i] += cfg.gamma * (2 * p - 1)
+    boot = ~batch.terminal & batch.next_on_table[:, 1:].any(1)
+    assert boot.any()
+    np.testing.assert_allclose(y, want, atol=1e-6)
+    assert np.max(np.abs(y[boot] - manual_targets(lrn, batch, lrn.net)[boot])) > 1e-3
+    with pytest.raises(ConfigError, match="no such"):
+        Learner(build_net(TINY), LearnerConfig(bootstrap="value", value=str(tmp_path / "x")))
+
+
 def test_target_net_refreshed_exactly_every_target_update_steps():
     torch.manual_seed(4)
     batch = simple_batch(8, seed=4, terminal_every=1)  # all terminal: fast steps

@@ -72,3 +72,35 @@ def test_play_game_adds_value_tuples_only_when_asked():
     assert len(plain.transitions) == len(plain.shots)  # the shots played only
     assert len(more.transitions) > len(plain.transitions)
     assert [s["dpsi"] for s in more.shots] == [s["dpsi"] for s in plain.shots]  # same game
+
+
+def test_with_selfplay_value_the_net_values_the_roots_only(monkeypatch):
+    """``selfplay.value: runout``: the search values next states by the run-out value
+    (``best_q``), so the net's Q runs on the roots' states alone; without it, on every next
+    state too."""
+    import dataclasses
+
+    from learn.net_evaluator import NetEvaluator
+
+    cfg = load("configs/smoke.yaml")
+    torch.manual_seed(0)
+    net = build_net(cfg.net).eval()
+    valued = dataclasses.replace(cfg, selfplay=dataclasses.replace(cfg.selfplay, value="runout"))
+    sizes = []
+    real_q = NetEvaluator.q
+
+    def counting_q(self, states, macros_per_state):
+        sizes.append(len(states))
+        return real_q(self, states, macros_per_state)
+
+    monkeypatch.setattr(NetEvaluator, "q", counting_q)
+    asked = {}
+    for name, c in (("plain", cfg), ("valued", valued)):
+        agent = RLAgent.from_config(net, c, noise="fastfiz")
+        assert (agent.value is not None) == (name == "valued")
+        sizes.clear()
+        log = play_game(agent, 5, 9, "fastfiz", max_shots=3)
+        assert log.shots and log.transitions
+        asked[name] = list(sizes)
+    assert asked["valued"] == [1] * len(asked["valued"])  # one root state a call
+    assert sum(asked["plain"]) > 3 * sum(asked["valued"])  # next states too, without it

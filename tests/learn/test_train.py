@@ -178,6 +178,11 @@ def test_side_by_side_must_be_at_least_one():
         (["--set", "train.device=gpu"], "train.device must be one of"),
         (["--set", "net.q_residual_form=affine"], "net.q_residual_form must be one of"),
         (["--set", "learner.bootstrap=mc"], "learner.bootstrap must be one of"),
+        (["--set", "selfplay.value=nofile.json"], "selfplay.value: no such"),
+        (
+            ["--set", "learner.bootstrap=value", "--set", "learner.value=nofile.json"],
+            "learner.value: no such",
+        ),
     ],
 )
 def test_train_cli_names_a_bad_backend_setting(tmp_path, capsys, extra, message):
