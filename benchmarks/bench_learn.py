@@ -3,8 +3,9 @@ pairs/s, Adam steps/s at batch 32, and self-play games/hour, tuples/hour and Ada
 by side (configs/cpu.yaml under its fastfiz noise, updates included; as it is and with the Q
 fixed at the prior, net.q_residual_scale 0, where the search values next states without the
 net; each with its games one after another and with an iteration's 8 games side by side,
-selfplay.side_by_side 8), for the small (configs/cpu.yaml) and the paper's network, on this
-machine.
+selfplay.side_by_side 8, cpu.yaml's own; and with the run-out value, selfplay.value runout and
+learner.bootstrap value, where neither the search's next states nor the learner's targets pass
+through the net), for the small (configs/cpu.yaml) and the paper's network, on this machine.
 
     python benchmarks/bench_learn.py [--json out.json] [--selfplay-s 30]
 """
@@ -21,12 +22,23 @@ import numpy as np
 import torch
 from bench_common import write_json
 
-#: (JSON key, net.q_residual_scale or None for cpu.yaml's, selfplay.side_by_side or None).
+#: (JSON key, what it is, config overrides) of the self-play runs: cpu.yaml as it is (its
+#: games 8 side by side) and one by one; with the Q fixed at the prior; and with the run-out
+#: value valuing next states in the search and in the learner's targets.
 SELFPLAY_RUNS = (
-    ("selfplay_cpu", None, None),
-    ("selfplay_cpu_side_by_side", None, 8),
-    ("selfplay_cpu_prior_q", 0.0, None),
-    ("selfplay_cpu_prior_q_side_by_side", 0.0, 8),
+    ("selfplay_cpu", "cpu.yaml, one by one", {"selfplay.side_by_side": 1}),
+    ("selfplay_cpu_side_by_side", "cpu.yaml (8 side by side)", {}),
+    (
+        "selfplay_cpu_prior_q",
+        "cpu.yaml, Q = prior, one by one",
+        {"net.q_residual_scale": 0.0, "selfplay.side_by_side": 1},
+    ),
+    ("selfplay_cpu_prior_q_side_by_side", "cpu.yaml, Q = prior", {"net.q_residual_scale": 0.0}),
+    (
+        "selfplay_cpu_value",
+        "cpu.yaml, selfplay.value runout, learner.bootstrap value",
+        {"selfplay.value": "runout", "learner.bootstrap": "value"},
+    ),
 )
 
 
@@ -114,14 +126,13 @@ def main():
     # is and with the Q fixed at the prior (net.q_residual_scale 0: the search then values
     # next states without the net, NetEvaluator / QPiNet.q_is_prior), each with its games
     # one after another and side by side (selfplay.side_by_side).
-    for key, q_scale, side in SELFPLAY_RUNS:
+    for key, _, overrides in SELFPLAY_RUNS:
         with tempfile.TemporaryDirectory() as d:
             cfg = C.load(os.path.join(here, "..", "configs", "cpu.yaml"))
             cfg.train.time_budget_s = args.selfplay_s
-            if q_scale is not None:
-                cfg.net.q_residual_scale = q_scale
-            if side is not None:
-                cfg.selfplay.side_by_side = side
+            for name, v in overrides.items():
+                section, field = name.split(".")
+                setattr(getattr(cfg, section), field, v)
             s = train(cfg, d, progress=False, final_eval=False)
             with open(os.path.join(d, "metrics.jsonl")) as f:
                 rows = [json.loads(line) for line in f]
@@ -148,10 +159,8 @@ def main():
             f"evaluator pairs/s: {row['evaluator_pairs_per_s']:,.0f} | "
             f"Adam steps/s at 32: {row['adam_steps_per_s']:.2f}"
         )
-    for key, q_scale, side in SELFPLAY_RUNS:
+    for key, what, _ in SELFPLAY_RUNS:
         sp = out[key]
-        what = "cpu.yaml" + (", Q = prior" if q_scale is not None else "")
-        what += f", side by side {side}" if side is not None else ", one by one"
         print(
             f"self-play ({what}, {out['threads']} threads, updates included): "
             f"{sp['games_per_hour']:,.0f} games/hour, {sp['tuples_per_hour']:,.0f} tuples/hour, "

@@ -15,7 +15,7 @@ The first agent is compared with each of the others: the games only one of them 
 resampled together). Prints a table, writes JSON (per-game outcomes included) and, with
 ``--png``, the paper's Fig. 6: the distribution of balls pocketed in a row, agents side by side.
 
-    python benchmarks/compare_agents.py --agents rl mcts greedy --games 1000 --seed 2026 \
+    python benchmarks/compare_agents.py --agents rl mcts greedy --games 1000 --seed 2026 \\
         --json compare.json --png compare.png
 """
 
