@@ -23,6 +23,7 @@ import json
 import os
 import sys
 import tempfile
+from typing import Optional
 
 import torch
 
@@ -97,26 +98,46 @@ def _prior_q(state: dict, net_config: dict, path: str) -> dict:
     return out
 
 
-def export(checkpoint: str, out: str, provenance: dict, q_head: str = "keep") -> dict:
+def export(
+    checkpoint: str,
+    out: str,
+    provenance: dict,
+    q_head: str = "keep",
+    untrained_seed: Optional[int] = None,
+) -> dict:
     """Write the weights file ``out`` from a training checkpoint (or another weights file);
     returns its provenance (``provenance`` plus the run's counters and the parameters'
     SHA-256). ``q_head="prior"`` zeroes the Q head, so the file plays with the learned pi and
-    the heuristic Q prior (docs/learning.md: a learned Q that died)."""
+    the heuristic Q prior (docs/learning.md: a learned Q that died). ``untrained_seed``
+    replaces the parameters by a fresh initialisation of the same net
+    (``torch.manual_seed(untrained_seed)``): the untrained player the trained one is measured
+    against, with no games, tuples or Adam steps."""
     if q_head not in Q_HEADS:
         raise ConfigError(f"q_head must be one of {', '.join(Q_HEADS)}, not {q_head!r}")
     src = _source(checkpoint)
+    counters, adam_steps = src["counters"], src["adam_steps"]
+    if untrained_seed is not None and not 0 <= untrained_seed < 2**63:
+        raise ConfigError(f"the untrained seed must be in [0, 2^63), not {untrained_seed}")
+    if untrained_seed is not None:
+        from learn.nets import build_net
+
+        torch.manual_seed(untrained_seed)
+        src = dict(src, net=build_net(src["net_config"]).state_dict())
+        counters, adam_steps = {k: 0 for k in counters}, 0
     # Contiguous copies: the file does not depend on the layout the net computes in (its
     # convolutions are channels-last).
-    state = {k: v.float().contiguous() for k, v in src["net"].items()}
+    state = {k: v.detach().float().contiguous() for k, v in src["net"].items()}
     if q_head == "prior":
         state = _prior_q(state, src["net_config"], checkpoint)
     prov = {
         **provenance,
         "checkpoint": os.path.basename(checkpoint),
-        "adam_steps": src["adam_steps"],
-        "counters": src["counters"],
+        "adam_steps": adam_steps,
+        "counters": counters,
         "sha256": _digest(state),
     }
+    if untrained_seed is not None:
+        prov["untrained_seed"] = untrained_seed
     if "derived_from" in src:
         prov["derived_from"] = src["derived_from"]
     if q_head != "keep":
@@ -200,6 +221,13 @@ def main(argv=None) -> int:
         help="prior: zero the Q head, so the file plays with its learned pi and the heuristic "
         "Q prior (needs a residual Q; the SHA-256 and provenance record it)",
     )
+    ap.add_argument(
+        "--untrained",
+        type=int,
+        metavar="SEED",
+        help="write the same net freshly initialised (torch seed SEED) instead of its trained "
+        "parameters: the untrained baseline (counters and Adam steps 0)",
+    )
     args = ap.parse_args(argv)
     try:
         prov = {"commit": args.commit, "note": args.note}
@@ -207,7 +235,9 @@ def main(argv=None) -> int:
             with open(args.eval) as f:
                 ev = json.load(f)
             prov["evaluation"] = ev  # per-game outcomes included: compare_agents --merge reads it
-        prov = export(args.checkpoint, args.out, prov, q_head=args.q_head)
+        prov = export(
+            args.checkpoint, args.out, prov, q_head=args.q_head, untrained_seed=args.untrained
+        )
     except (ConfigError, OSError, ValueError) as e:
         print(f"error: {e}", file=sys.stderr)
         return 2

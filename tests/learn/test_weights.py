@@ -101,6 +101,35 @@ def test_rl_without_a_checkpoint_plays_the_shipped_weights():
         assert (r.run_out, r.pocketed) == (want["run_out"][g], want["pocketed"][g]), g
 
 
+def test_the_untrained_baseline_is_the_shipped_net_freshly_initialised_and_replays_its_row(
+    tmp_path,
+):
+    # python -m learn.weights SHIPPED OUT --untrained 0: the row "rl (untrained)" of the
+    # evaluation record (docs/learning.md: trained against untrained, both with the value).
+    from ninepool_ti.agents import make_agent
+
+    out = tmp_path / "untrained.pt"
+    assert weights.main([weights.DEFAULT, str(out), "--untrained", "0"]) == 0
+    shipped, fresh = weights.read(weights.DEFAULT), weights.read(str(out))
+    assert fresh["net_config"] == shipped["net_config"]
+    assert fresh["provenance"]["untrained_seed"] == 0 and fresh["provenance"]["adam_steps"] == 0
+    assert not any(fresh["provenance"]["counters"].values())
+    differ = [k for k in shipped["net"] if not torch.equal(shipped["net"][k], fresh["net"][k])]
+    assert len(differ) > len(shipped["net"]) // 2  # a new initialisation, not a copy
+    side = json.loads(Path(weights.DEFAULT).with_suffix(".json").read_text())
+    ev = side["evaluation"]
+    want = {row["agent"]: row for row in ev["agents"]}["rl (untrained)"]
+    agent = make_agent(f"rl:checkpoint={out}", noise=ev["noise"])
+    assert agent.value is not None  # loaded from a file under noise: the run-out value
+    for g in range(3):
+        r = play_run(agent, g, ev["seed"], ev["noise"])
+        assert (r.run_out, r.pocketed) == (want["run_out"][g], want["pocketed"][g]), g
+    with pytest.raises(SystemExit):
+        weights.main([weights.DEFAULT, str(out), "--untrained", "x"])
+    assert weights.main([weights.DEFAULT, str(tmp_path / "n.pt"), "--untrained", "-1"]) == 2
+    assert not (tmp_path / "n.pt").exists()
+
+
 def test_rl_with_the_mcts_budget_searches_as_mcts_does():
     # rl:budget=mcts and mcts differ only in their evaluator: the same search settings,
     # Omega(s) size and sweeps, with noise and without.
