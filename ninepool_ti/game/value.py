@@ -14,12 +14,14 @@ trial that pots is worth gamma (2 V(s') - 1) and the search weighs the pot again
 position it leaves as the run-out rate does. The order of the macros within a state stays
 the base's.
 
-The fitted model that ships (``DEFAULT``, ``runout``) is two rounds of policy iteration
-under fastfiz noise: a model fitted to games of ``mcts``, then one fitted to games of
-``mcts`` with that model; its provenance is in the file. Fit another::
+The fitted model that ships (``DEFAULT``, ``runout``) is three rounds of policy iteration
+under fastfiz noise: a model fitted to games of ``mcts``, one fitted to games of ``mcts``
+with that model, then one fitted to games of ``rl`` (the shipped weights) with the second;
+its provenance, the earlier rounds included, is in the file. Fit another::
 
     ninepool fit-value --agent mcts --games 6000 --seed 5001 --out v1.json
     ninepool fit-value --agent mcts:value=v1.json --games 6000 --seed 5002 --out v2.json
+    ninepool fit-value --agent rl:value=v2.json --games 6000 --seed 5003 --out v3.json
 """
 
 from __future__ import annotations

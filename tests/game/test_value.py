@@ -136,11 +136,17 @@ def test_the_shipped_model_says_where_it_came_from():
     v = value.load_value("runout")
     p = v.provenance
     assert p["noise"] == "fastfiz" and p["games"] >= 1000 and p["positions"] > p["games"]
-    assert "value=" in p["agent"]
-    first = value.RunOutValue(
-        **{k: v for k, v in p["searched_with_value"].items() if k != "features"}
-    )
-    assert first.provenance["agent"] == "mcts" and first.provenance["seed"] != p["seed"]
+    # Rounds of policy iteration: each model was fitted to games searched with the one before,
+    # kept whole in its provenance, back to a round of plain mcts; every round on its own seed.
+    rounds, r = [p], p
+    while "searched_with_value" in r:
+        earlier = value.RunOutValue(
+            **{k: v for k, v in r["searched_with_value"].items() if k != "features"}
+        )
+        r = earlier.provenance
+        rounds.append(r)
+    assert len(rounds) == 3 and rounds[-1]["agent"] == "mcts"
+    assert len({r["seed"] for r in rounds}) == 3
     # It means something: positions with fewer balls left and an easy shot are worth more.
     lo, hi = np.zeros(len(value.FEATURES)), np.zeros(len(value.FEATURES))
     for f in (lo, hi):
