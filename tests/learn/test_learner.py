@@ -156,44 +156,32 @@ def test_targets_bootstrap_only_from_live_states_with_macros():
     np.testing.assert_allclose(lrn0.compute_targets(batch).numpy(), online, atol=1e-5)
 
 
-def test_the_prior_bootstrap_values_s_prime_by_the_heuristic_not_the_net():
+def _prior_best(lrn, balls, on_table, macros):
     from learn.nets import prior_q
 
-    torch.manual_seed(3)
-    batch = simple_batch(12, seed=3, terminal_every=3, empty_every=3)
-    cfg = LearnerConfig(target_update=0, max_next_macros=3, bootstrap="prior")
-    lrn = Learner(build_net(TINY), cfg, TABLE)
-    with torch.no_grad():  # Q well away from the prior: the targets must not see it
-        lrn.net.q_head.weight.normal_(0, 0.3)
-    y = lrn.compute_targets(batch).numpy()
-    want = batch.reward.astype(np.float64).copy()
-    for i in range(len(batch)):
-        if batch.terminal[i]:
-            continue
-        b, o = batch.next_balls[i : i + 1], batch.next_on_table[i : i + 1]
-        om = macros_batch(b, o, TABLE, max_per_state=3)
-        if om[0]:
-            want[i] += cfg.gamma * float(prior_q(om[0], lrn.net.cfg.q_prior_sigma_deg).max())
-    boot = ~batch.terminal & batch.next_on_table[:, 1:].any(1)
-    assert boot.any()
-    np.testing.assert_allclose(y, want, atol=1e-6)
-    assert np.max(np.abs(y[boot] - manual_targets(lrn, batch, lrn.net)[boot])) > 1e-3
-    with pytest.raises(ValueError, match="bootstrap"):
-        LearnerConfig(bootstrap="mc")
+    return float(prior_q(macros, lrn.net.cfg.q_prior_sigma_deg).max())
 
 
-def test_the_value_bootstrap_values_s_prime_by_the_run_out_value_not_the_net(tmp_path):
-    from ninepool_ti import ConfigError
+def _runout_value(lrn, balls, on_table, macros):
     from ninepool_ti.game.value import load_value, position_features
 
+    p = load_value("runout").probability(position_features(balls, on_table, macros)[None])[0]
+    return 2 * p - 1
+
+
+@pytest.mark.parametrize(
+    "bootstrap, next_value", [("prior", _prior_best), ("value", _runout_value)]
+)
+def test_a_fixed_bootstrap_values_s_prime_without_the_net(bootstrap, next_value):
+    # "prior": max of the heuristic prior over Omega(s'); "value": 2 V(s') - 1 of the shipped
+    # run-out value. Neither may see the net's Q.
     torch.manual_seed(3)
     batch = simple_batch(12, seed=3, terminal_every=3, empty_every=3)
-    cfg = LearnerConfig(target_update=0, max_next_macros=3, bootstrap="value")
+    cfg = LearnerConfig(target_update=0, max_next_macros=3, bootstrap=bootstrap)
     lrn = Learner(build_net(TINY), cfg, TABLE)
     with torch.no_grad():  # Q well away from the prior: the targets must not see it
         lrn.net.q_head.weight.normal_(0, 0.3)
     y = lrn.compute_targets(batch).numpy()
-    v = load_value("runout")
     want = batch.reward.astype(np.float64).copy()
     for i in range(len(batch)):
         if batch.terminal[i]:
@@ -201,12 +189,18 @@ def test_the_value_bootstrap_values_s_prime_by_the_run_out_value_not_the_net(tmp
         b, o = batch.next_balls[i], batch.next_on_table[i]
         om = macros_batch(b[None], o[None], TABLE, max_per_state=3)[0]
         if om:
-            p = v.probability(position_features(b, o, om)[None])[0]
-            want[i] += cfg.gamma * (2 * p - 1)
+            want[i] += cfg.gamma * next_value(lrn, b, o, om)
     boot = ~batch.terminal & batch.next_on_table[:, 1:].any(1)
     assert boot.any()
     np.testing.assert_allclose(y, want, atol=1e-6)
     assert np.max(np.abs(y[boot] - manual_targets(lrn, batch, lrn.net)[boot])) > 1e-3
+
+
+def test_a_bad_bootstrap_or_value_file_is_an_error(tmp_path):
+    from ninepool_ti import ConfigError
+
+    with pytest.raises(ValueError, match="bootstrap"):
+        LearnerConfig(bootstrap="mc")
     with pytest.raises(ConfigError, match="no such"):
         Learner(build_net(TINY), LearnerConfig(bootstrap="value", value=str(tmp_path / "x")))
 
