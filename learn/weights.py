@@ -28,6 +28,7 @@ from typing import Optional
 import torch
 
 from learn.learner import read_checkpoint
+from learn.nets import build_net
 from ninepool_ti import ConfigError
 
 WEIGHTS_FORMAT = "ninepool-weights-1"
@@ -119,8 +120,6 @@ def export(
     if untrained_seed is not None and not 0 <= untrained_seed < 2**63:
         raise ConfigError(f"the untrained seed must be in [0, 2^63), not {untrained_seed}")
     if untrained_seed is not None:
-        from learn.nets import build_net
-
         torch.manual_seed(untrained_seed)
         src = dict(src, net=build_net(src["net_config"]).state_dict())
         counters, adam_steps = {k: 0 for k in counters}, 0
