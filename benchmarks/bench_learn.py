@@ -22,22 +22,22 @@ import numpy as np
 import torch
 from bench_common import write_json
 
-#: (JSON key, what it is, config overrides) of the self-play runs: cpu.yaml as it is (its
+#: (JSON key, what it is, ``--set`` overrides) of the self-play runs: cpu.yaml as it is (its
 #: games 8 side by side) and one by one; with the Q fixed at the prior; and with the run-out
 #: value valuing next states in the search and in the learner's targets.
 SELFPLAY_RUNS = (
-    ("selfplay_cpu", "cpu.yaml, one by one", {"selfplay.side_by_side": 1}),
-    ("selfplay_cpu_side_by_side", "cpu.yaml (8 side by side)", {}),
+    ("selfplay_cpu", "cpu.yaml, one by one", ["selfplay.side_by_side=1"]),
+    ("selfplay_cpu_side_by_side", "cpu.yaml (8 side by side)", []),
     (
         "selfplay_cpu_prior_q",
         "cpu.yaml, Q = prior, one by one",
-        {"net.q_residual_scale": 0.0, "selfplay.side_by_side": 1},
+        ["net.q_residual_scale=0.0", "selfplay.side_by_side=1"],
     ),
-    ("selfplay_cpu_prior_q_side_by_side", "cpu.yaml, Q = prior", {"net.q_residual_scale": 0.0}),
+    ("selfplay_cpu_prior_q_side_by_side", "cpu.yaml, Q = prior", ["net.q_residual_scale=0.0"]),
     (
         "selfplay_cpu_value",
         "cpu.yaml, selfplay.value runout, learner.bootstrap value",
-        {"selfplay.value": "runout", "learner.bootstrap": "value"},
+        ["selfplay.value=runout", "learner.bootstrap=value"],
     ),
 )
 
@@ -128,11 +128,8 @@ def main():
     # one after another and side by side (selfplay.side_by_side).
     for key, _, overrides in SELFPLAY_RUNS:
         with tempfile.TemporaryDirectory() as d:
-            cfg = C.load(os.path.join(here, "..", "configs", "cpu.yaml"))
+            cfg = C.load(os.path.join(here, "..", "configs", "cpu.yaml"), overrides)
             cfg.train.time_budget_s = args.selfplay_s
-            for name, v in overrides.items():
-                section, field = name.split(".")
-                setattr(getattr(cfg, section), field, v)
             s = train(cfg, d, progress=False, final_eval=False)
             with open(os.path.join(d, "metrics.jsonl")) as f:
                 rows = [json.loads(line) for line in f]

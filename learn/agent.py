@@ -63,7 +63,7 @@ class RLAgent(PlannerAgent):
     ``value``: the value of the positions a trial leaves (``ninepool_ti.game.value``):
     ``"runout"`` the fitted run-out value that ships, ``"none"`` the net's max Q, or a model
     file; by default ``runout`` for a player loaded from a file (the shipped weights or
-    ``checkpoint``) under noise (25.5% against 20.0% without it on 1,000 paired games under
+    ``checkpoint``) under noise (28.3% against 20.0% without it on 1,000 paired games under
     fastfiz, docs/learning.md), ``none`` without noise (not measured there) and given ``net``
     (self-play and the training run's own evaluation).
     """

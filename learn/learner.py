@@ -42,7 +42,7 @@ from learn.replay_buffer import Batch
 from ninepool_ti import ConfigError
 from ninepool_ti.game import macros_batch
 from ninepool_ti.game.features import N_PLANES, P_PATH, H, W, features, pair_planes
-from ninepool_ti.game.value import features_batch, load_value
+from ninepool_ti.game.value import load_value
 from ninepool_ti.physics import Table, make_table
 
 CHECKPOINT_FORMAT = "ninepool-learner-1"
@@ -176,13 +176,13 @@ class Learner:
             # 2 V(s') - 1 from position features: no planes, no pass through a net.
             rows = np.flatnonzero(counts > 0)
             if len(rows):
-                X = features_batch(
+                best = self.value.best_q(
                     batch.next_balls[live[rows]],
                     batch.next_on_table[live[rows]],
                     [omega[i] for i in rows],
                 )
                 v[torch.from_numpy(live[rows]).to(self.device)] = torch.from_numpy(
-                    (2.0 * self.value.probability(X) - 1.0).astype(np.float32)
+                    best.astype(np.float32)
                 ).to(self.device)
             return v, torch.from_numpy(boot).to(self.device)
         if counts.sum() > 0:

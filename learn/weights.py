@@ -117,9 +117,9 @@ def export(
         raise ConfigError(f"q_head must be one of {', '.join(Q_HEADS)}, not {q_head!r}")
     src = _source(checkpoint)
     counters, adam_steps = src["counters"], src["adam_steps"]
-    if untrained_seed is not None and not 0 <= untrained_seed < 2**63:
-        raise ConfigError(f"the untrained seed must be in [0, 2^63), not {untrained_seed}")
     if untrained_seed is not None:
+        if not 0 <= untrained_seed < 2**63:
+            raise ConfigError(f"the untrained seed must be in [0, 2^63), not {untrained_seed}")
         torch.manual_seed(untrained_seed)
         src = dict(src, net=build_net(src["net_config"]).state_dict())
         counters, adam_steps = {k: 0 for k in counters}, 0

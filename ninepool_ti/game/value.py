@@ -171,6 +171,12 @@ class RunOutValue:
         """[N] V of positions whose features are ``X`` [N, F]."""
         return _sigmoid(np.asarray(X, float) @ self.weights)
 
+    def best_q(self, balls, on_table, macros_per_state) -> np.ndarray:
+        """[S] 2 V(s) - 1, V on the reward scale (+1 a run-out, -1 a miss), of S positions
+        (``features_batch``'s arguments): what the search and the learner value a next
+        state by."""
+        return 2.0 * self.probability(features_batch(balls, on_table, macros_per_state)) - 1.0
+
     def record(self) -> dict:
         """What ``save`` writes and ``load`` reads."""
         return {
@@ -244,12 +250,11 @@ class ValueEvaluator:
         """2 V(s) - 1 of ``states[i]`` for ``i`` in ``live``."""
         if not live:
             return np.zeros(0)
-        X = features_batch(
+        return self.value.best_q(
             [states[i].balls for i in live],
             [states[i].on_table for i in live],
             [macros_per_state[i] for i in live],
         )
-        return 2.0 * self.value.probability(X) - 1.0
 
     def __getattr__(self, name):  # policy, policy_batch, ...: the base's
         return getattr(self.base, name)
