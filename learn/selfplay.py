@@ -29,6 +29,13 @@ class GameLog:
     pocketed: int = 0
     shots: list = field(default_factory=list)  # per shot: dict for the action plots
     decision_s: float = 0.0
+    sources: list = field(default_factory=list)  # per transition: one of SOURCES
+
+
+#: Where a self-play tuple comes from (``GameLog.sources``, one per transition): the shot
+#: played, a noisy replay of a tried root macro's best candidate (``replay_transitions``), or
+#: the search's value of such a candidate (``value_transitions``).
+SOURCES = ("played", "replay", "value")
 
 
 def replay_transitions(d, state, game_id: int, per_macro: int) -> list:
@@ -114,9 +121,13 @@ class _Collector:
         v = rec.verdict
         macro, micro = dec.macro, np.asarray(dec.info["micro"], dtype=np.float64)
         decision = dec.info["decision"]
-        log.transitions += replay_transitions(decision, state, game_id, self.replay_tuples)
+        added = [("replay", replay_transitions(decision, state, game_id, self.replay_tuples))]
         if self.value_targets:
-            log.transitions += value_transitions(decision, state, game_id)
+            added.append(("value", value_transitions(decision, state, game_id)))
+        for source, tuples in added:
+            log.transitions += tuples
+            log.sources += [source] * len(tuples)
+        log.sources.append("played")
         log.transitions.append(
             Transition(
                 balls=state.balls.astype(np.float32),

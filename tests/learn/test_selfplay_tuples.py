@@ -72,6 +72,15 @@ def test_play_game_adds_value_tuples_only_when_asked():
     assert len(plain.transitions) == len(plain.shots)  # the shots played only
     assert len(more.transitions) > len(plain.transitions)
     assert [s["dpsi"] for s in more.shots] == [s["dpsi"] for s in plain.shots]  # same game
+    # Each tuple is tagged with where it came from, one tag per tuple, a "played" per shot.
+    assert plain.sources == ["played"] * len(plain.shots)
+    assert len(more.sources) == len(more.transitions)
+    assert more.sources.count("played") == len(more.shots) and "value" in more.sources
+    for src, t in zip(more.sources, more.transitions):
+        if src == "value":  # a search value: terminal, next state = the state
+            assert t.terminal and np.array_equal(t.next_balls, t.balls)
+    played = [t for src, t in zip(more.sources, more.transitions) if src == "played"]
+    assert [t.micro[0] for t in played] == [np.float32(s["dpsi"]) for s in more.shots]
 
 
 def test_with_selfplay_value_the_net_values_the_roots_only(monkeypatch):
