@@ -56,7 +56,8 @@ def _fail(msg: str) -> None:
 
 def _atomic(path: str, write) -> None:
     """``write(tmp_path)`` then rename onto ``path``: never a half-written file."""
-    folder = os.path.dirname(os.path.abspath(path))
+    path = os.path.abspath(path)
+    folder = os.path.dirname(path)
     os.makedirs(folder, exist_ok=True)
     fd, tmp = tempfile.mkstemp(prefix=".ablate-", suffix=os.path.splitext(path)[1], dir=folder)
     os.close(fd)
@@ -270,6 +271,11 @@ def main(argv=None) -> int:
     args = ap.parse_args(argv)
     from ninepool_ti import ConfigError
 
+    want = ".npz" if args.cmd == "collect" else ".pt"
+    if not args.out.endswith(want):
+        _fail(f"--out must end in {want}, not {args.out!r}")
+    if not 0 <= args.seed < 2**64:
+        _fail(f"--seed must be in [0, 2^64), not {args.seed}")
     try:
         if args.cmd == "collect":
             if args.games < 1 or args.side_by_side < 1:
@@ -306,6 +312,8 @@ def main(argv=None) -> int:
             print(json.dumps({k: prov[k] for k in ("recipe", "bootstrap", "steps", "sha256")}))
     except ConfigError as e:
         _fail(str(e))
+    except OSError as e:
+        _fail(f"cannot write {args.out}: {e.strerror or e}")
     print(f"wrote {args.out}")
     return 0
 

@@ -77,3 +77,14 @@ def test_bad_input_is_one_line_and_writes_nothing(tmp_path, capsys):
     with pytest.raises(SystemExit):
         ab.main(["train", str(tmp_path / "none.npz"), "--recipe", "replay", "--out", str(out)])
     assert "no such file" in capsys.readouterr().err
+    for argv, says in (
+        (["collect", "--seed", "-3", "--out", str(tmp_path / "c.npz")], "--seed"),
+        (["collect", "--games", "0", "--out", str(tmp_path / "c.npz")], "--games"),
+        (["collect", "--out", str(tmp_path / "c.txt")], ".npz"),
+        (["train", str(bad), "--recipe", "played", "--out", str(tmp_path / "w.json")], ".pt"),
+    ):
+        with pytest.raises(SystemExit) as e:
+            ab.main(argv + ["--quiet"])
+        err = capsys.readouterr().err.strip()
+        assert e.value.code == 2 and says in err and "\n" not in err, argv
+    assert list(tmp_path.iterdir()) == [bad]
