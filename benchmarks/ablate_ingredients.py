@@ -35,6 +35,7 @@ from __future__ import annotations
 import argparse
 import dataclasses
 import hashlib
+import io
 import json
 import os
 import sys
@@ -54,21 +55,11 @@ def _fail(msg: str) -> None:
     raise SystemExit(2)
 
 
-def _atomic(path: str, write) -> None:
-    """``write(tmp_path)`` then rename onto ``path``: never a half-written file."""
-    path = os.path.abspath(path)
-    folder = os.path.dirname(path)
-    os.makedirs(folder, exist_ok=True)
-    fd, tmp = tempfile.mkstemp(prefix=".ablate-", suffix=os.path.splitext(path)[1], dir=folder)
-    os.close(fd)
-    try:
-        write(tmp)
-        os.chmod(tmp, 0o644)
-        os.replace(tmp, path)
-    except BaseException:
-        if os.path.exists(tmp):
-            os.remove(tmp)
-        raise
+def _need(*paths) -> None:
+    """A one-line error for the first given path that does not exist."""
+    for p in filter(None, paths):
+        if not os.path.exists(p):
+            _fail(f"no such file: {p}")
 
 
 def _sha256(path: str) -> str:
@@ -84,7 +75,7 @@ def untrained(out: str, seed: int = 0) -> str:
     --untrained SEED``), written to ``out``."""
     from learn import weights
 
-    _atomic(out, lambda tmp: weights.export(weights.DEFAULT, tmp, {}, untrained_seed=seed))
+    weights.export(weights.DEFAULT, out, {}, untrained_seed=seed)  # atomic
     return out
 
 
@@ -106,6 +97,7 @@ def collect(
     import torch
 
     from learn.agent import RLAgent
+    from learn.learner import atomic_write
     from learn.replay_buffer import stack_transitions
     from learn.selfplay import SOURCES, play_games
     from ninepool_ti.physics import runtime
@@ -149,11 +141,10 @@ def collect(
     )
     data["meta"] = np.array(json.dumps(meta))
 
-    def write(tmp):
-        with open(tmp, "wb") as f:
-            np.savez(f, **data)
-
-    _atomic(out, write)
+    buf = io.BytesIO()
+    np.savez(buf, **data)
+    os.makedirs(os.path.dirname(os.path.abspath(out)), exist_ok=True)
+    atomic_write(out, buf.getvalue())
     return meta
 
 
@@ -280,9 +271,7 @@ def main(argv=None) -> int:
         if args.cmd == "collect":
             if args.games < 1 or args.side_by_side < 1:
                 _fail("--games and --side-by-side must be >= 1")
-            for p in filter(None, [args.player]):
-                if not os.path.exists(p):
-                    _fail(f"no such file: {p}")
+            _need(args.player)
             meta = collect(
                 args.games,
                 args.seed,
@@ -296,9 +285,7 @@ def main(argv=None) -> int:
         else:
             if args.steps < 1:
                 _fail("--steps must be >= 1")
-            for p in filter(None, [args.corpus, args.init]):
-                if not os.path.exists(p):
-                    _fail(f"no such file: {p}")
+            _need(args.corpus, args.init)
             prov = train(
                 args.corpus,
                 args.recipe,
