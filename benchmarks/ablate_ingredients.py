@@ -154,8 +154,14 @@ def load_corpus(path: str) -> tuple:
         with np.load(path, allow_pickle=False) as z:
             data = {k: z[k] for k in z.files}
         meta = json.loads(str(data.pop("meta")))
+        missing = sorted({"source", "games", "run_outs"} - set(data) - set(meta))
     except (OSError, ValueError, KeyError) as e:
         _fail(f"{path} is not a corpus written by 'collect': {e}")
+    from learn.replay_buffer import FIELDS
+
+    missing += [k for k in FIELDS if k != "tuple_id" and k not in data]
+    if missing:
+        _fail(f"{path} is not a corpus written by 'collect': it lacks {', '.join(missing)}")
     return data, meta
 
 

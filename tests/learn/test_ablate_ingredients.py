@@ -88,3 +88,9 @@ def test_bad_input_is_one_line_and_writes_nothing(tmp_path, capsys):
         err = capsys.readouterr().err.strip()
         assert e.value.code == 2 and says in err and "\n" not in err, argv
     assert list(tmp_path.iterdir()) == [bad]
+    half = tmp_path / "half.npz"  # an .npz with a meta record but not the replay's fields
+    np.savez(half, meta=np.array(json.dumps({"games": 1, "run_outs": 0})))
+    with pytest.raises(SystemExit):
+        ab.main(["train", str(half), "--recipe", "played", "--out", str(out), "--quiet"])
+    err = capsys.readouterr().err.strip()
+    assert "lacks" in err and "source" in err and "\n" not in err and not out.exists()
