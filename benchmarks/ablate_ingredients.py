@@ -186,8 +186,6 @@ def train(
     """Train the net of ``init`` (None: untrained, seed 0) for ``steps`` Adam steps on
     ``recipe``'s rows of ``corpus``, with its own config's learner settings and
     ``bootstrap``; write the weights file ``out``. Returns its provenance."""
-    import torch
-
     from learn import weights
     from learn.agent import load_player
     from learn.learner import Learner
@@ -197,7 +195,6 @@ def train(
     rows = recipe_rows(data["source"], recipe)
     if len(rows) == 0:
         _fail(f"{corpus} holds no tuples of recipe {recipe!r}")
-    torch.manual_seed(seed)
     with tempfile.TemporaryDirectory() as tmpdir:
         path = init or untrained(os.path.join(tmpdir, "untrained.pt"))
         net, cfg = load_player(path)
@@ -242,6 +239,9 @@ def train(
 
 
 def main(argv=None) -> int:
+    from learn.learner import BOOTSTRAPS
+    from ninepool_ti import ConfigError
+
     ap = argparse.ArgumentParser(
         prog="ablate_ingredients.py",
         description=__doc__,
@@ -260,14 +260,12 @@ def main(argv=None) -> int:
     t.add_argument("corpus", help="a file written by collect")
     t.add_argument("--recipe", choices=sorted(RECIPES), required=True)
     t.add_argument("--steps", type=int, default=4000, help="Adam steps (4000)")
-    t.add_argument("--bootstrap", choices=["value", "net", "prior"], default="value")
+    t.add_argument("--bootstrap", choices=BOOTSTRAPS, default="value")
     t.add_argument("--init", help="initial weights (the untrained net, seed 0)")
     t.add_argument("--seed", type=int, default=0, help="the sampling seed (0)")
     t.add_argument("--out", required=True, help="the weights file to write (.pt)")
     t.add_argument("--quiet", action="store_true", help="no progress bar")
     args = ap.parse_args(argv)
-    from ninepool_ti import ConfigError
-
     want = ".npz" if args.cmd == "collect" else ".pt"
     if not args.out.endswith(want):
         _fail(f"--out must end in {want}, not {args.out!r}")
