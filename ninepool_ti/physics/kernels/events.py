@@ -139,6 +139,7 @@ def scan_ball(
             C = ti.Vector([0.0, 0.0])
             D = 0.0
             T = L.INF
+            T_rej = L.INF
             if k < L.NB:
                 j = k
                 if j != i:
@@ -154,6 +155,11 @@ def scan_ball(
                         if translating(sj):
                             win_j = bs[n, j, L.BS_T] - t
                         T = ti.min(win_i, win_j)
+                        # A contact after either ball's next cushion or pocket event is never
+                        # taken: that event rescans the ball, and the pair with it. (j's cached
+                        # time is fresh: j is not due for a rescan, or was rescanned first.)
+                        env_j = bs[n, j, L.BS_ENV] - t if translating(sj) else L.INF
+                        T_rej = ti.min(T, ti.min(best, env_j))
                         aj = accel(bs, bi, n, j, prm)
                         C = ti.Vector([bs[n, j, 0], bs[n, j, 1]]) - ri
                         B = ti.Vector([bs[n, j, 2], bs[n, j, 3]]) - vi
@@ -162,6 +168,7 @@ def scan_ball(
             elif translating(st):
                 use = 2
                 T = ti.min(win_i, best)
+                T_rej = T
                 A = 0.5 * ai
                 B = vi
                 if k < L.NB + nj:
@@ -173,7 +180,7 @@ def scan_ball(
                     C = ri - ti.Vector([pocket_at(prm, q, 0), pocket_at(prm, q, 1)])
                     D = pocket_at(prm, q, 2)
             if use > 0:
-                tau = first_contact(A, B, C, D, ti.min(T, 1.0e6))
+                tau = first_contact(A, B, C, D, ti.min(T, 1.0e6), ti.min(T_rej, 1.0e6))
                 if use == 1:
                     pt[n, pair_index(i, k)] = t + tau if tau < L.INF else L.INF
                 elif tau < best:

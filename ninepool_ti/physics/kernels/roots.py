@@ -13,6 +13,9 @@ import taichi as ti
 from ninepool_ti.physics.kernels import layout as L
 
 _ITERS = 100
+# A piece is skipped only where the lower bound of f exceeds this fraction of D^2 (f's rounding
+# is ~1e-16 of |p|^2): a grazing pass closer than that is refined as before.
+_SKIP_MARGIN = 1.0e-8
 
 
 @ti.func
@@ -52,11 +55,26 @@ def _refine(A, B, C, D, lo, hi, flo, fhi, deriv):
 
 
 @ti.func
-def first_contact(A, B, C, D, T):
+def _may_touch(A, B, C, D, T):
+    """False only where |A t^2 + B t + C| > D on all of [0, T]: the line C + B t stays farther
+    than D + |A| T^2 from 0 (|A| bounded by its 1-norm, the margin far above f's rounding)."""
+    s = 0.0
+    bb = B.dot(B)
+    if bb > 0.0:
+        s = ti.min(ti.max(-C.dot(B) / bb, 0.0), T)
+    q = C + B * s
+    lim = (D + (ti.abs(A[0]) + ti.abs(A[1])) * T * T) * (1.0 + _SKIP_MARGIN) + _SKIP_MARGIN * D
+    return q.dot(q) <= lim * lim
+
+
+@ti.func
+def first_contact(A, B, C, D, T, T_reject):
     """First t in [0, T] where |A t^2 + B t + C| falls to D while approaching (L.INF if none).
 
     A, B, C are 2-vectors. A pair already touching (f(0) <= 0) and approaching returns 0; one
-    touching and separating is ignored until it separates and comes back.
+    touching and separating is ignored until it separates and comes back. A contact that cannot
+    come before ``T_reject`` (<= T) is not sought (L.INF): the caller knows it would come after
+    an event that makes it look again; one before it is found on [0, T] as if T_reject were T.
     """
     res = L.INF
     f0 = _f(A, B, C, D, 0.0)
@@ -64,7 +82,7 @@ def first_contact(A, B, C, D, T):
     cn = C.norm()
     # Cheap rejection: the gap cannot close within T.
     reach = B.norm() * T + A.norm() * T * T
-    if cn - D <= reach and T > 0.0:
+    if T > 0.0 and _may_touch(A, B, C, D, T_reject) and cn - D <= reach:
         # Touching and approaching faster than V_APPROACH_MIN: contact now. Slower approaches
         # are rounding noise of a resolved contact; taking them would loop at one instant.
         if f0 <= 0.0 and d0 < -2.0 * D * L.V_APPROACH_MIN:
@@ -105,7 +123,24 @@ def first_contact(A, B, C, D, T):
                     ghi = _df(A, B, C, hi)
                     crit = hi
                     if (glo > 0.0) != (ghi > 0.0) and glo != 0.0 and ghi != 0.0:
-                        crit = _refine(A, B, C, D, lo, hi, glo, ghi, 1)
+                        # f' changes sign inside: refine its root, unless f cannot reach 0 on
+                        # the piece from fa > 0 (most pairs, jaws and pockets pass at a
+                        # distance). On a piece f' is monotone: rising (f convex), f lies above
+                        # its tangents at lo and hi, whose crossing bounds its minimum; falling
+                        # (f concave), its minimum is at an end. Either way no root is skipped:
+                        # the old refinement then found none.
+                        skip = 0
+                        if fa > 0.0:
+                            fhi = _f(A, B, C, D, hi)
+                            if fhi > 0.0:
+                                if glo > 0.0:
+                                    skip = 1
+                                else:
+                                    ts = (fhi - fa + glo * lo - ghi * hi) / (glo - ghi)
+                                    if fa + glo * (ts - lo) > _SKIP_MARGIN * D * D:
+                                        skip = 1
+                        if skip == 0:
+                            crit = _refine(A, B, C, D, lo, hi, glo, ghi, 1)
                     for sub in range(2):
                         b = crit if sub == 0 else hi
                         if found == 0 and b > a:
