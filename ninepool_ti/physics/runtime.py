@@ -229,13 +229,17 @@ class DirectLaunch:
     arguments, ``(address, nbytes, shape)`` for each ndarray argument, then the ints. The caller
     vouches that dtypes and numbers of dimensions are those of the ordinary launch, and keeps
     the arrays alive during the call. CPU only: ``build`` returns None elsewhere, or where this
-    Taichi lacks the internals used (callers then launch the ordinary way)."""
+    Taichi lacks the internals used (callers then launch the ordinary way). The launch
+    context of each distinct argument list is kept and reused (up to 64 of them): a call with
+    the kept buffers' addresses and the same batch size sets no argument at all."""
 
     def __init__(self, compiled, prog):
         self._kernel = compiled
         self._prog = prog
         self._cfg = prog.config()
         self._caps = prog.get_device_caps()
+        self._ctx = {}
+        self._handle = None
 
     @classmethod
     def build(cls, kernel, args):
@@ -249,14 +253,21 @@ class DirectLaunch:
             return None
 
     def __call__(self, arrays, ints=()):
-        ctx = self._kernel.make_launch_context()
-        for i, (ptr, nbytes, shape) in enumerate(arrays):
-            ctx.set_arg_external_array_with_shape((i,), ptr, nbytes, shape, 0)
-        k = len(arrays)
-        for i, v in enumerate(ints):
-            ctx.set_arg_int((k + i,), int(v))
-        prog = self._prog
-        prog.launch_kernel(prog.compile_kernel(self._cfg, self._caps, self._kernel), ctx)
+        key = (tuple(arrays), tuple(ints))
+        ctx = self._ctx.get(key)
+        if ctx is None:
+            ctx = self._kernel.make_launch_context()
+            for i, (ptr, nbytes, shape) in enumerate(arrays):
+                ctx.set_arg_external_array_with_shape((i,), ptr, nbytes, shape, 0)
+            k = len(arrays)
+            for i, v in enumerate(ints):
+                ctx.set_arg_int((k + i,), int(v))
+            if len(self._ctx) >= 64:
+                self._ctx.clear()
+            self._ctx[key] = ctx
+        if self._handle is None:
+            self._handle = self._prog.compile_kernel(self._cfg, self._caps, self._kernel)
+        self._prog.launch_kernel(self._handle, ctx)
 
 
 def launched(key) -> bool:
