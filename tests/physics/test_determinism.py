@@ -143,6 +143,26 @@ def test_kept_buffers_give_the_results_of_fresh_ones(monkeypatch, random_batch, 
     assert kept[1].trace.length.max() > 1
 
 
+def test_a_kept_launch_context_carries_each_calls_new_shots(random_batch, breaks_batch):
+    # Calls of one batch size on the kept buffers reuse one launch context (no argument is set
+    # again); each still simulates its own shots: one shot, two, and single-shot breaks, one
+    # call after another, equal the same shots in one batch.
+    import ninepool_ti.physics.shots as shots
+
+    balls = np.concatenate([breaks_batch[0][:20], random_batch[0][:60]])
+    on = np.concatenate([breaks_batch[1][:20], random_batch[1][:60]])
+    act = np.concatenate([breaks_batch[2][:20], random_batch[2][:60]])
+    whole = simulate_shots(balls, on, act)
+    for n in (1, 2):
+        for k in range(0, len(balls) - n + 1, n):
+            r = simulate_shots(balls[k : k + n], on[k : k + n], act[k : k + n])
+            _same(r, whole, slice(None), slice(k, k + n))
+    direct = [d for d in shots._DIRECT.values() if d is not None]
+    if direct:  # this Taichi has the internals DirectLaunch uses
+        assert all(len(d._ctx) <= 64 for d in direct)
+        assert sum(len(d._ctx) for d in direct) < 20  # reused, not one per call
+
+
 def test_batches_above_the_kept_size_get_buffers_of_their_own(monkeypatch, random_batch):
     import ninepool_ti.physics.shots as shots
 
