@@ -233,18 +233,31 @@ def ball_roles(on_table) -> np.ndarray:
     return np.concatenate([cue, role], axis=1)
 
 
-def state_planes(balls, on_table, table: Table | None = None) -> np.ndarray:
+def state_planes(
+    balls, on_table, table: Table | None = None, channels_last: bool = False, out=None
+) -> np.ndarray:
     """float32 [S, 10, H, W]: every plane of S states; plane 6 (the macro's path) is zero.
 
     balls [S, 10, 2] (m), on_table [S, 10] bool. Drawn once per state; planes 8 and 9 are
-    copies of the cached static planes."""
+    copies of the cached static planes. ``channels_last``: drawn as [S, H, W, 10] instead (the
+    layout the net's convolutions take), the same numbers; ``out``: a C-contiguous float32
+    array of that shape to draw into (``features`` passes its own rows)."""
     xy, on = _check_states(balls, on_table)
     aids = _aids(table)
     S = xy.shape[0]
-    out = np.zeros((S, N_PLANES, H, W), np.float32)
+    shape = (S, H, W, N_PLANES) if channels_last else (S, N_PLANES, H, W)
+    if out is None:
+        out = np.zeros(shape, np.float32)
+    else:
+        out.fill(0.0)
     if S == 0:
         return out
-    out[:, P_CUSHION:] = aids.static
+    # plane(k) is a view of plane k of every state, whatever the layout.
+    plane = (lambda k: out[..., k]) if channels_last else (lambda k: out[:, k])
+    if channels_last:
+        out[..., P_CUSHION:] = aids.static.transpose(1, 2, 0)
+    else:
+        out[:, P_CUSHION:] = aids.static
     flat = out.reshape(-1)
     pix = aids.grid.to_pixels(xy)  # [S, 10, 2]
     q = np.round(pix * SUB).astype(np.int64)
@@ -262,14 +275,18 @@ def state_planes(balls, on_table, table: Table | None = None) -> np.ndarray:
         ok = ((rows >= 0) & (rows < H))[:, :, None] & ((cols >= 0) & (cols < W))[:, None, :]
         pixel = rows[:, :, None] * W + cols[:, None, :]
         # One stamp per state and plane here, so fancy-index addition has no duplicates.
-        for plane in (np.full(len(s), P_ALL), roles[s, b]):
-            keep = plane >= 0
+        for k in (np.full(len(s), P_ALL), roles[s, b]):
+            keep = k >= 0
             if not keep.any():
                 continue
-            idx = ((s * N_PLANES + plane) * (H * W))[:, None, None] + pixel
+            if channels_last:
+                idx = (s * (H * W))[:, None, None] + pixel
+                idx = idx * N_PLANES + k[:, None, None]
+            else:
+                idx = ((s * N_PLANES + k) * (H * W))[:, None, None] + pixel
             m = ok & keep[:, None, None]
             flat[idx[m]] += patch[m]
-    np.minimum(out[:, P_ALL], 1.0, out=out[:, P_ALL])
+    np.minimum(plane(P_ALL), 1.0, out=plane(P_ALL))
     # Plane 7: the 9 to each pocket target.
     u8 = np.zeros((S, H, W), np.uint8)
     nine = _fix(pix[:, 9])
@@ -277,7 +294,7 @@ def state_planes(balls, on_table, table: Table | None = None) -> np.ndarray:
     for s in np.nonzero(on[:, 9])[0]:
         lines = [np.array([nine[s], t], np.int32).reshape(-1, 1, 2) for t in tg]
         cv2.polylines(u8[s], lines, False, 255, 1, cv2.LINE_AA, SHIFT)
-    out[:, P_NINE] = u8 * np.float32(1 / 255)
+    np.multiply(u8, np.float32(1 / 255), out=plane(P_NINE))
     return out
 
 
@@ -294,7 +311,7 @@ def macro_planes(paths, table: Table | None = None) -> np.ndarray:
     return u8 * np.float32(1 / 255)
 
 
-def pair_planes(balls, on_table, macros_per_state, table: Table | None = None):
+def pair_planes(balls, on_table, macros_per_state, table: Table | None = None, channels_last=False):
     """The inputs of every (state, macro) pair of S states, each state drawn once.
 
     balls [S, 10, 2], on_table [S, 10], macros_per_state: S lists of Macro (or [K, 2] paths).
@@ -312,7 +329,7 @@ def pair_planes(balls, on_table, macros_per_state, table: Table | None = None):
     counts = np.array([len(ms) for ms in macros_per_state], dtype=np.int64)
     state_index = np.repeat(np.arange(S, dtype=np.int64), counts)
     used = counts > 0
-    planes = state_planes(balls[used], on_table[used], table)
+    planes = state_planes(balls[used], on_table[used], table, channels_last=channels_last)
     rows = np.repeat(np.arange(len(planes), dtype=np.int64), counts[used])
     paths = macro_planes([m for ms in macros_per_state for m in ms], table)
     return planes, paths, rows, state_index
@@ -332,7 +349,15 @@ def features(
     10] one (``out`` then has that shape), the layout CPU convolutions run fastest on: torch
     takes it as a channels-last tensor without a copy. (A net whose first layer is linear can
     take ``pair_planes`` instead and skip the copies.)"""
-    planes, paths, rows, state_index = pair_planes(balls, on_table, macros_per_state, table)
+    balls, on_table = _check_states(balls, on_table)
+    if len(macros_per_state) != balls.shape[0]:
+        raise InputError(
+            f"macros_per_state must hold one list per state ({balls.shape[0]}), got "
+            f"{len(macros_per_state)}",
+            field="macros",
+        )
+    counts = np.array([len(ms) for ms in macros_per_state], dtype=np.int64)
+    state_index = np.repeat(np.arange(len(counts), dtype=np.int64), counts)
     M = len(state_index)
     row = (H, W, N_PLANES) if channels_last else (N_PLANES, H, W)
     if out is None:
@@ -348,15 +373,20 @@ def features(
             shape = ", ".join(map(str, row))
             raise InputError(f"out must be a C-contiguous float32 [>= {M}, {shape}] array")
         x = out[:M]
-    if channels_last:  # each state's planes are turned once, then copied whole
-        planes = np.ascontiguousarray(planes.transpose(0, 2, 3, 1))
-    # Pairs come state by state: copy each state's planes into its block of rows.
-    ends = np.cumsum(np.bincount(rows, minlength=len(planes)))
-    for r in range(len(planes)):
-        x[(ends[r - 1] if r else 0) : ends[r]] = planes[r]
+    used = counts > 0
+    if np.all(counts[used] == 1):  # one pair per state (the learner's batches): drawn in place
+        state_planes(balls[used], on_table[used], table, channels_last, out=x)
+    else:  # pairs come state by state: each state drawn once, copied into its block of rows
+        planes = state_planes(balls[used], on_table[used], table, channels_last)
+        ends = np.cumsum(counts[used])
+        for r in range(len(planes)):
+            x[(ends[r - 1] if r else 0) : ends[r]] = planes[r]
+    paths = macro_planes([m for ms in macros_per_state for m in ms], table)
     if channels_last:
+        x[..., P_PATH] = paths
         x = x.transpose(0, 3, 1, 2)
-    x[:, P_PATH] = paths
+    else:
+        x[:, P_PATH] = paths
     return x, state_index
 
 

@@ -263,6 +263,13 @@ def test_channels_last_features_and_pair_planes_hold_the_same_inputs():
     xb, _ = F.features(balls, on, ms, TABLE, out=buf, channels_last=True)
     np.testing.assert_array_equal(xb, x)
     assert np.shares_memory(xb, buf)
+    # One pair per state (a learner's batch): drawn straight into the rows, the same values.
+    one = [m[:1] for m in ms]
+    x1, _ = F.features(balls, on, one, TABLE)
+    xb1, si1 = F.features(balls, on, one, TABLE, out=buf, channels_last=True)
+    assert len(si1) == 2 and np.shares_memory(xb1, buf)
+    np.testing.assert_array_equal(xb1, x1)
+    np.testing.assert_array_equal(x1[0], x[0])
     with pytest.raises(InputError, match="C-contiguous float32"):
         F.features(
             balls,
