@@ -153,6 +153,9 @@ def test_a_kept_launch_context_carries_each_calls_new_shots(random_batch, breaks
     on = np.concatenate([breaks_batch[1][:20], random_batch[1][:60]])
     act = np.concatenate([breaks_batch[2][:20], random_batch[2][:60]])
     whole = simulate_shots(balls, on, act)
+    for d in shots._DIRECT.values():  # earlier tests' contexts do not count
+        if d is not None:
+            d._ctx.clear()
     for n in (1, 2):
         for k in range(0, len(balls) - n + 1, n):
             r = simulate_shots(balls[k : k + n], on[k : k + n], act[k : k + n])
