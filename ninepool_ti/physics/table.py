@@ -65,7 +65,8 @@ class Table:
     def kernel_env(self, head, key=None) -> np.ndarray:
         """A kernel's flat ``env`` vector: ``head`` (its constants: a vector, or a callable
         making one), the number of noses and of jaws, then the noses (x1, y1, x2, y2), jaws
-        (x, y, r), pockets (x, y, r) and the noses' cloth sides (``nose_sides``). Built once per
+        (x, y, r), pockets (x, y, r), the noses' cloth sides (``nose_sides``) and their unit
+        directions and lengths (``nose_frames``). Built once per
         ``key`` (default: ``tuple(head)``; a callable ``head`` needs one) and kept on the table,
         which is frozen; do not write into the result."""
         if key is None and callable(head):
@@ -84,9 +85,21 @@ class Table:
                     jaw.ravel(),
                     pk.ravel(),
                     self.nose_sides,
+                    self.nose_frames.ravel(),
                 ]
             )
         return env
+
+    @property
+    def nose_frames(self) -> np.ndarray:
+        """[n_linear, 3] each nose's unit direction (x1, y1) -> (x2, y2) and its length, in the
+        physics kernel's own arithmetic (length sqrt(dx dx + dy dy), direction (dx, dy) / length:
+        the same bits as working them out in the kernel, once per table instead of at every
+        scan)."""
+        lin = np.ascontiguousarray(self.linear, dtype=np.float64)
+        dx, dy = lin[:, 2] - lin[:, 0], lin[:, 3] - lin[:, 1]
+        ln = np.sqrt(dx * dx + dy * dy)
+        return np.stack([dx / ln, dy / ln, ln], 1)
 
     # ----- the playing area -------------------------------------------------------------
     def _outline_cache(self):

@@ -54,7 +54,14 @@ def test_kernel_env_is_the_head_then_the_table_built_once_per_key():
     np.testing.assert_array_equal(env[4 : 4 + 4 * n_lin], t.linear.ravel())
     pk = 4 + 4 * n_lin + 3 * n_jaw
     np.testing.assert_array_equal(env[pk : pk + 18], t.pockets.ravel())
-    np.testing.assert_array_equal(env[pk + 18 :], t.nose_sides)
+    np.testing.assert_array_equal(env[pk + 18 : pk + 18 + n_lin], t.nose_sides)
+    # Then each nose's unit direction and length, the kernel reads instead of working them out.
+    fr = env[pk + 18 + n_lin :].reshape(n_lin, 3)
+    np.testing.assert_array_equal(fr, t.nose_frames)
+    d = t.linear[:, 2:] - t.linear[:, :2]
+    np.testing.assert_allclose(fr[:, 2], np.hypot(d[:, 0], d[:, 1]), rtol=1e-15)
+    np.testing.assert_allclose(fr[:, :2] * fr[:, 2:], d, rtol=1e-14, atol=1e-16)
+    np.testing.assert_allclose(np.hypot(fr[:, 0], fr[:, 1]), 1.0, rtol=1e-15)
     assert t.kernel_env((1.0, 2.0)) is env  # cached on the table
     assert t.kernel_env((1.0, 3.0))[1] == 3.0
     other = PhysicsParams(max_events=7)

@@ -61,6 +61,13 @@ def side_at(env: ti.template(), q):
 
 
 @ti.func
+def frame_at(env: ti.template(), q, c):
+    """Component c of cushion nose q's unit direction (0, 1) and its length (2)
+    (``Table.nose_frames``)."""
+    return env[L.E_TABLE + 5 * n_lin(env) + 3 * n_jaw(env) + 3 * L.N_POCKETS + 3 * q + c]
+
+
+@ti.func
 def scan_ball(
     bs: ti.template(),
     bi: ti.template(),
@@ -97,9 +104,8 @@ def scan_ball(
         if translating(st):
             for k in range(n_lin(prm)):
                 p1 = ti.Vector([lin_at(prm, k, 0), lin_at(prm, k, 1)])
-                d = ti.Vector([lin_at(prm, k, 2), lin_at(prm, k, 3)]) - p1
-                ln = d.norm()
-                th = d / ln
+                ln = frame_at(prm, k, 2)
+                th = ti.Vector([frame_at(prm, k, 0), frame_at(prm, k, 1)])
                 nh = ti.Vector([-th[1], th[0]])
                 s0 = nh.dot(ri - p1)
                 s1 = nh.dot(vi)

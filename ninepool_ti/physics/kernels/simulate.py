@@ -10,7 +10,7 @@ batch or thread count.
 import taichi as ti
 
 from ninepool_ti.physics.kernels import layout as L
-from ninepool_ti.physics.kernels.events import jaw_at, lin_at, pair_index, scan_ball
+from ninepool_ti.physics.kernels.events import frame_at, jaw_at, lin_at, pair_index, scan_ball
 from ninepool_ti.physics.kernels.motion import evolve
 from ninepool_ti.physics.kernels.resolve import ball_ball, classify, cushion, strike
 
@@ -170,10 +170,7 @@ def simulate_kernel(
                 nx, ny, rj = 0.0, 0.0, 0.0
                 if kind == L.EV_LINEAR_CUSHION:
                     x1, y1 = lin_at(prm, q, 0), lin_at(prm, q, 1)
-                    dx = lin_at(prm, q, 2) - x1
-                    dy = lin_at(prm, q, 3) - y1
-                    ln = ti.sqrt(dx * dx + dy * dy)
-                    nx, ny = -dy / ln, dx / ln
+                    nx, ny = -frame_at(prm, q, 1), frame_at(prm, q, 0)
                     if nx * (bs[n, ei, 0] - x1) + ny * (bs[n, ei, 1] - y1) < 0.0:
                         nx, ny = -nx, -ny
                 else:
