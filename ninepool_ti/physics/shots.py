@@ -200,7 +200,7 @@ def simulate_shots(
     if last[0] is table and last[1] is params and last[2].dtype == fp:
         env = last[2]
     else:
-        env = table.kernel_env(params.pack, key=("physics", params)).astype(fp, copy=False)
+        env = table.kernel_env(params.pack, key=("physics", params), dtype=fp)
         _LAST_ENV[:] = [table, params, env]
     with _LOCK:
         buf = _Buffers.get(max(n, 1), fp)

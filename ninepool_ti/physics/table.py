@@ -62,22 +62,22 @@ class Table:
             np.ascontiguousarray(self.pockets, dtype=np.float64),
         )
 
-    def kernel_env(self, head, key=None) -> np.ndarray:
+    def kernel_env(self, head, key=None, dtype=np.float64) -> np.ndarray:
         """A kernel's flat ``env`` vector: ``head`` (its constants: a vector, or a callable
         making one), the number of noses and of jaws, then the noses (x1, y1, x2, y2), jaws
         (x, y, r), pockets (x, y, r), the noses' cloth sides (``nose_sides``) and their unit
-        directions and lengths (``nose_frames``). Built once per
-        ``key`` (default: ``tuple(head)``; a callable ``head`` needs one) and kept on the table,
-        which is frozen; do not write into the result."""
+        directions and lengths (``nose_frames``), in ``dtype`` (the kernel's float type). Built
+        once per ``key`` and dtype (default key: ``tuple(head)``; a callable ``head`` needs one)
+        and kept on the table, which is frozen; do not write into the result."""
         if key is None and callable(head):
             raise TypeError("kernel_env needs a key when head is a callable")
         cache = self.__dict__.setdefault("_kernel_env", {})
-        key = tuple(head) if key is None else key
+        key = (tuple(head) if key is None else key, np.dtype(dtype).str)
         env = cache.get(key)
         if env is None:
             lin, jaw, pk = self.kernel_arrays()
             values = head() if callable(head) else head
-            env = cache[key] = np.concatenate(
+            head_table = np.concatenate(
                 [
                     np.asarray(values, np.float64),
                     [len(lin), len(jaw)],
@@ -85,18 +85,17 @@ class Table:
                     jaw.ravel(),
                     pk.ravel(),
                     self.nose_sides,
-                    self.nose_frames.ravel(),
                 ]
-            )
+            ).astype(dtype)
+            env = cache[key] = np.concatenate([head_table, self.nose_frames(dtype).ravel()])
         return env
 
-    @property
-    def nose_frames(self) -> np.ndarray:
+    def nose_frames(self, dtype=np.float64) -> np.ndarray:
         """[n_linear, 3] each nose's unit direction (x1, y1) -> (x2, y2) and its length, in the
-        physics kernel's own arithmetic (length sqrt(dx dx + dy dy), direction (dx, dy) / length:
-        the same bits as working them out in the kernel, once per table instead of at every
-        scan)."""
-        lin = np.ascontiguousarray(self.linear, dtype=np.float64)
+        physics kernel's own arithmetic and precision (``dtype``; length sqrt(dx dx + dy dy),
+        direction (dx, dy) / length): the same bits as working them out in the kernel, once
+        per table instead of at every scan."""
+        lin = np.ascontiguousarray(self.linear, dtype=dtype)
         dx, dy = lin[:, 2] - lin[:, 0], lin[:, 3] - lin[:, 1]
         ln = np.sqrt(dx * dx + dy * dy)
         return np.stack([dx / ln, dy / ln, ln], 1)

@@ -57,11 +57,19 @@ def test_kernel_env_is_the_head_then_the_table_built_once_per_key():
     np.testing.assert_array_equal(env[pk + 18 : pk + 18 + n_lin], t.nose_sides)
     # Then each nose's unit direction and length, the kernel reads instead of working them out.
     fr = env[pk + 18 + n_lin :].reshape(n_lin, 3)
-    np.testing.assert_array_equal(fr, t.nose_frames)
+    np.testing.assert_array_equal(fr, t.nose_frames())
     d = t.linear[:, 2:] - t.linear[:, :2]
     np.testing.assert_allclose(fr[:, 2], np.hypot(d[:, 0], d[:, 1]), rtol=1e-15)
     np.testing.assert_allclose(fr[:, :2] * fr[:, 2:], d, rtol=1e-14, atol=1e-16)
     np.testing.assert_allclose(np.hypot(fr[:, 0], fr[:, 1]), 1.0, rtol=1e-15)
+    # In single precision the whole vector is, the frames worked out in float32 arithmetic (as
+    # an f32 kernel would from its float32 noses), not rounded from the float64 ones.
+    e32 = t.kernel_env((1.0, 2.0), dtype=np.float32)
+    assert e32.dtype == np.float32 and len(e32) == len(env)
+    np.testing.assert_array_equal(e32[: pk + 18 + n_lin], env[: pk + 18 + n_lin].astype(np.float32))
+    np.testing.assert_array_equal(e32[pk + 18 + n_lin :], t.nose_frames(np.float32).ravel())
+    assert t.kernel_env((1.0, 2.0), dtype=np.float32) is e32
+    assert np.any(t.nose_frames(np.float32) != t.nose_frames().astype(np.float32))
     assert t.kernel_env((1.0, 2.0)) is env  # cached on the table
     assert t.kernel_env((1.0, 3.0))[1] == 3.0
     other = PhysicsParams(max_events=7)
