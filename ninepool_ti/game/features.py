@@ -248,6 +248,13 @@ def state_planes(
     shape = (S, H, W, N_PLANES) if channels_last else (S, N_PLANES, H, W)
     if out is None:
         out = np.zeros(shape, np.float32)
+    elif (
+        not isinstance(out, np.ndarray)
+        or out.dtype != np.float32
+        or out.shape != shape
+        or not out.flags.c_contiguous
+    ):
+        raise InputError(f"out must be a C-contiguous float32 {list(shape)} array")
     else:
         out.fill(0.0)
     if S == 0:
@@ -311,7 +318,17 @@ def macro_planes(paths, table: Table | None = None) -> np.ndarray:
     return u8 * np.float32(1 / 255)
 
 
-def pair_planes(balls, on_table, macros_per_state, table: Table | None = None, channels_last=False):
+def _macro_counts(macros_per_state, S: int) -> np.ndarray:
+    """int64 [S]: how many macros each state has (a one-line error unless one list a state)."""
+    if len(macros_per_state) != S:
+        raise InputError(
+            f"macros_per_state must hold one list per state ({S}), got {len(macros_per_state)}",
+            field="macros",
+        )
+    return np.array([len(ms) for ms in macros_per_state], dtype=np.int64)
+
+
+def pair_planes(balls, on_table, macros_per_state, table: Table | None = None):
     """The inputs of every (state, macro) pair of S states, each state drawn once.
 
     balls [S, 10, 2], on_table [S, 10], macros_per_state: S lists of Macro (or [K, 2] paths).
@@ -320,16 +337,10 @@ def pair_planes(balls, on_table, macros_per_state, table: Table | None = None, c
     of ``planes``; state_index int64 [M_total], each pair's state): pair m's input is
     ``planes[rows[m]]`` with ``paths[m]`` as plane 6 (``features`` stacks them)."""
     balls, on_table = _check_states(balls, on_table)
-    S = balls.shape[0]
-    if len(macros_per_state) != S:
-        raise InputError(
-            f"macros_per_state must hold one list per state ({S}), got {len(macros_per_state)}",
-            field="macros",
-        )
-    counts = np.array([len(ms) for ms in macros_per_state], dtype=np.int64)
-    state_index = np.repeat(np.arange(S, dtype=np.int64), counts)
+    counts = _macro_counts(macros_per_state, balls.shape[0])
+    state_index = np.repeat(np.arange(len(counts), dtype=np.int64), counts)
     used = counts > 0
-    planes = state_planes(balls[used], on_table[used], table, channels_last=channels_last)
+    planes = state_planes(balls[used], on_table[used], table)
     rows = np.repeat(np.arange(len(planes), dtype=np.int64), counts[used])
     paths = macro_planes([m for ms in macros_per_state for m in ms], table)
     return planes, paths, rows, state_index
@@ -350,13 +361,7 @@ def features(
     takes it as a channels-last tensor without a copy. (A net whose first layer is linear can
     take ``pair_planes`` instead and skip the copies.)"""
     balls, on_table = _check_states(balls, on_table)
-    if len(macros_per_state) != balls.shape[0]:
-        raise InputError(
-            f"macros_per_state must hold one list per state ({balls.shape[0]}), got "
-            f"{len(macros_per_state)}",
-            field="macros",
-        )
-    counts = np.array([len(ms) for ms in macros_per_state], dtype=np.int64)
+    counts = _macro_counts(macros_per_state, balls.shape[0])
     state_index = np.repeat(np.arange(len(counts), dtype=np.int64), counts)
     M = len(state_index)
     row = (H, W, N_PLANES) if channels_last else (N_PLANES, H, W)

@@ -294,6 +294,12 @@ def test_bad_inputs_raise_input_error():
         F.state_planes(np.zeros((10, 2)), np.ones(10, bool), TABLE)
     with pytest.raises(InputError):
         F.state_planes(np.zeros((2, 10, 2)), np.ones((3, 10), bool), TABLE)
+    two = (np.full((2, 10, 2), 0.5), np.ones((2, 10), bool))
+    for bad in (np.zeros((2, 10, F.H, F.W), np.float32), np.zeros((2, F.H, F.W, 10))):
+        with pytest.raises(InputError, match="C-contiguous float32"):
+            F.state_planes(*two, TABLE, channels_last=True, out=bad)
+    with pytest.raises(InputError, match="one list per state"):
+        F.pair_planes(*two, [[]], TABLE)
     with pytest.raises(InputError, match="one list per state"):
         F.features(np.full((2, 10, 2), 0.5), np.ones((2, 10), bool), [[]], TABLE)
     with pytest.raises(InputError):
