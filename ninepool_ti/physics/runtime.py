@@ -236,10 +236,8 @@ class DirectLaunch:
     def __init__(self, compiled, prog):
         self._kernel = compiled
         self._prog = prog
-        self._cfg = prog.config()
-        self._caps = prog.get_device_caps()
+        self._handle = prog.compile_kernel(prog.config(), prog.get_device_caps(), compiled)
         self._ctx = {}
-        self._handle = None
 
     @classmethod
     def build(cls, kernel, args):
@@ -265,8 +263,6 @@ class DirectLaunch:
             if len(self._ctx) >= 64:
                 self._ctx.clear()
             self._ctx[key] = ctx
-        if self._handle is None:
-            self._handle = self._prog.compile_kernel(self._cfg, self._caps, self._kernel)
         self._prog.launch_kernel(self._handle, ctx)
 
 
