@@ -318,14 +318,16 @@ def macro_planes(paths, table: Table | None = None) -> np.ndarray:
     return u8 * np.float32(1 / 255)
 
 
-def _macro_counts(macros_per_state, S: int) -> np.ndarray:
-    """int64 [S]: how many macros each state has (a one-line error unless one list a state)."""
+def _macro_counts(macros_per_state, S: int) -> tuple:
+    """(counts int64 [S], state_index int64 [M_total]): how many macros each state has, and
+    each pair's state (a one-line error unless there is one list a state)."""
     if len(macros_per_state) != S:
         raise InputError(
             f"macros_per_state must hold one list per state ({S}), got {len(macros_per_state)}",
             field="macros",
         )
-    return np.array([len(ms) for ms in macros_per_state], dtype=np.int64)
+    counts = np.array([len(ms) for ms in macros_per_state], dtype=np.int64)
+    return counts, np.repeat(np.arange(S, dtype=np.int64), counts)
 
 
 def pair_planes(balls, on_table, macros_per_state, table: Table | None = None):
@@ -337,8 +339,7 @@ def pair_planes(balls, on_table, macros_per_state, table: Table | None = None):
     of ``planes``; state_index int64 [M_total], each pair's state): pair m's input is
     ``planes[rows[m]]`` with ``paths[m]`` as plane 6 (``features`` stacks them)."""
     balls, on_table = _check_states(balls, on_table)
-    counts = _macro_counts(macros_per_state, balls.shape[0])
-    state_index = np.repeat(np.arange(len(counts), dtype=np.int64), counts)
+    counts, state_index = _macro_counts(macros_per_state, balls.shape[0])
     used = counts > 0
     planes = state_planes(balls[used], on_table[used], table)
     rows = np.repeat(np.arange(len(planes), dtype=np.int64), counts[used])
@@ -361,8 +362,7 @@ def features(
     takes it as a channels-last tensor without a copy. (A net whose first layer is linear can
     take ``pair_planes`` instead and skip the copies.)"""
     balls, on_table = _check_states(balls, on_table)
-    counts = _macro_counts(macros_per_state, balls.shape[0])
-    state_index = np.repeat(np.arange(len(counts), dtype=np.int64), counts)
+    counts, state_index = _macro_counts(macros_per_state, balls.shape[0])
     M = len(state_index)
     row = (H, W, N_PLANES) if channels_last else (N_PLANES, H, W)
     if out is None:
