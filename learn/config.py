@@ -128,6 +128,20 @@ class TrainLoopConfig:
     """torch device: auto (cuda if available), cpu or cuda."""
     threads: int = 0
     """torch CPU threads (0: torch's default)."""
+    async_updates: bool = False
+    """Beyond the paper: take the Adam steps in a spawned learner process while self-play
+    plays (``learn/async_learner.py``), at most ``updates_per_iteration`` for each iteration
+    played; self-play takes the learner's latest weights at each iteration's start. False: the
+    paper's loop, self-play and updates in turn. Local backend only; a run is then not
+    reproducible step for step (the steps between two iterations depend on timing)."""
+    learner_threads: int = 1
+    """``async_updates`` only: torch CPU threads of the learner process."""
+    learner_priority: str = "idle"
+    """``async_updates`` only: the learner process's CPU priority. "idle" (Linux's
+    ``SCHED_IDLE``; elsewhere ``nice`` 19): it runs only on the cycles self-play leaves idle,
+    so self-play keeps its speed and the learner takes what is left (on a CPU whose cores
+    self-play keeps busy, few steps). "normal": an equal share, for a machine with cores or
+    a GPU to spare for the learner."""
     backend: str = "local"
     """Where self-play runs: "local" (spawned processes, the default) or "ray" (actors on a
     Ray cluster; ``pip install ninepool[ray]``). Same seed and worker count, same run."""
@@ -172,7 +186,11 @@ SECTIONS = {
 CHOICES = {
     "net": {"q_residual_form": Q_RESIDUAL_FORMS},
     "learner": {"bootstrap": BOOTSTRAPS},
-    "train": {"backend": ("local", "ray"), "device": ("auto", "cpu", "cuda")},
+    "train": {
+        "backend": ("local", "ray"),
+        "device": ("auto", "cpu", "cuda"),
+        "learner_priority": ("idle", "normal"),
+    },
 }
 
 
@@ -224,6 +242,7 @@ RANGES = {
     "train.checkpoint_every": _at_least(1),
     "train.seed": _at_least(0),
     "train.threads": _at_least(0),
+    "train.learner_threads": _at_least(1),
     "train.max_learner_restarts": _at_least(0),
 }
 
@@ -347,6 +366,11 @@ def from_dict(d: dict, source: str = "config") -> TrainConfig:
     _check_value(kw["selfplay"].value, "selfplay.value", source)
     if kw["learner"].bootstrap == "value":
         _check_value(kw["learner"].value, "learner.value", source)
+    if kw["train"].async_updates and kw["train"].backend == "ray":
+        raise ConfigError(
+            f"{source}: train.async_updates runs the learner beside local self-play; "
+            "the ray backend steps its learner actor in turns (set one or the other)"
+        )
     return TrainConfig(**kw)
 
 
@@ -433,6 +457,8 @@ RESUMABLE = (
     "train.checkpoint_every",
     "train.device",
     "train.threads",
+    "train.learner_threads",
+    "train.learner_priority",
     "train.backend",
     "train.address",
     "train.max_learner_restarts",

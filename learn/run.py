@@ -30,7 +30,7 @@ from learn.agent import RLAgent, load_player
 from learn.learner import Learner, atomic_write, read_checkpoint
 from learn.nets import Q_PARAMS, build_net
 from learn.plots import plot_run
-from learn.replay_buffer import ReplayBuffer
+from learn.replay_buffer import ReplayBuffer, stack_transitions
 from learn.selfplay import SelfPlay
 from ninepool_ti import ConfigError, evaluate, get_agent
 from ninepool_ti.io import plot_hist
@@ -114,6 +114,7 @@ class Run:
         self.saved = None  # iteration of the checkpoint on disk
         self.config_changes = []  # [{"iteration", "changes"}] of every resume (config.yaml)
         self.resumed = {}  # what the first row after a resume records
+        self.updates = None  # the learner process of train.async_updates (AsyncUpdates)
         self.ckpt = os.path.join(run_dir, "ckpt.pt")
         if resume:
             self._load()
@@ -241,21 +242,30 @@ class Run:
     def iterate(self, selfplay: SelfPlay) -> dict:
         cfg, tc = self.cfg, self.cfg.train
         t0 = time.perf_counter()
+        if self.updates is not None:  # the learner process's latest weights, if they are back
+            self.updates.refresh()
+        t_refresh = time.perf_counter() - t0
         ids = list(range(self.games, self.games + cfg.selfplay.games_per_iteration))
         logs = selfplay.play(ids, tc.seed)
-        t_play = time.perf_counter() - t0
+        t_play = time.perf_counter() - t0 - t_refresh
         tuples = [tr for lg in logs for tr in lg.transitions]
-        self.replay.add(tuples)
+        arrays = stack_transitions(tuples) if tuples else None
+        if arrays is not None:
+            self.replay.add_batch(arrays)
         self.games += len(logs)
         iter_runs = sum(lg.run_out for lg in logs)
         self.run_outs += iter_runs
         losses = []
         t1 = time.perf_counter()
-        if len(self.replay) >= tc.warmup_tuples:
+        if self.updates is not None:
+            if arrays is not None:
+                self.updates.add(arrays)
+            losses = self.updates.take_losses()
+        elif len(self.replay) >= tc.warmup_tuples:
             for _ in range(tc.updates_per_iteration):
                 batch = self.replay.sample(cfg.learner.batch, self.rng)
                 losses.append(self.learner.step(batch))
-        t_learn = time.perf_counter() - t1
+        t_learn = time.perf_counter() - t1 + t_refresh
         self.iteration += 1
         self.wall += time.perf_counter() - t0
         row = {

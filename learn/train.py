@@ -7,6 +7,7 @@ import os
 import shutil
 
 from learn import config as C
+from learn.async_learner import AsyncUpdates
 from learn.ray_backend import train_ray
 from learn.run import Run, finish, loop
 from learn.selfplay import SelfPlay
@@ -28,10 +29,16 @@ def train(
         return train_ray(cfg, run_dir, resume, progress, final_eval, on_iteration)
     run = Run(cfg, run_dir, resume)
     sp = SelfPlay(cfg, run.net)
-
+    if cfg.train.async_updates:
+        run.updates = AsyncUpdates(run)
     try:
         loop(cfg, run.iteration, lambda: run.step(sp), progress, on_iteration, run)
+        if run.updates is not None:  # the learner's last state, into the last checkpoint
+            run.updates.final()
+            run.save()
     finally:
+        if run.updates is not None:
+            run.updates.close()
         sp.close()
     return finish(run, final_eval, {"backend": "local"})
 

@@ -1,0 +1,110 @@
+"""train.async_updates: the Adam steps in a spawned learner process beside self-play."""
+
+import json
+import os
+import signal
+
+import numpy as np
+import pytest
+import torch
+
+from learn import config as C
+from learn.async_learner import LearnerProcessExited
+from learn.learner import read_checkpoint
+from learn.nets import build_net
+from learn.train import train
+from ninepool_ti import ConfigError
+
+SMOKE = C.find("smoke")
+
+
+def _cfg(*overrides):
+    # "normal" priority: on a loaded 2-core test machine an idle-priority learner may get no
+    # cycles at all, and these tests are about what it does with them.
+    return C.load(SMOKE, ["train.async_updates=true", "train.learner_priority=normal", *overrides])
+
+
+def _rows(d):
+    with open(os.path.join(d, "metrics.jsonl")) as f:
+        return [json.loads(line) for line in f]
+
+
+@pytest.fixture(scope="module")
+def async_run(tmp_path_factory):
+    d = str(tmp_path_factory.mktemp("async"))
+    # Enough iterations that the learner process (a few seconds to start) steps while
+    # self-play still plays; 2 steps an iteration, so the cap is reached and can be checked.
+    cfg = _cfg("train.iterations=40", "train.updates_per_iteration=2")
+    return d, cfg, train(cfg, d, progress=False, final_eval=False)
+
+
+def test_the_learner_process_steps_while_selfplay_plays_and_takes_its_weights(async_run):
+    d, cfg, s = async_run
+    rows = _rows(d)
+    assert s["iterations"] == 40 and s["games"] == 40 * cfg.selfplay.games_per_iteration
+    # Steps came back during the run, not only at the end: self-play played later iterations
+    # with the learner's weights, and the rows that brought them carry their losses.
+    mid = [r for r in rows[:-1] if r["updates"] > 0]
+    assert mid and any("losses/loss_total" in r for r in mid)
+    counts = [r["updates"] for r in rows]
+    assert counts == sorted(counts)
+    # Never more steps than the synchronous loop would take: updates_per_iteration for each
+    # iteration once the replay holds warmup_tuples.
+    warm = sum(1 for r in rows if r["tuples"] >= cfg.train.warmup_tuples)
+    assert 0 < s["updates"] <= cfg.train.updates_per_iteration * warm
+
+
+def test_the_last_checkpoint_holds_the_learners_final_state(async_run):
+    d, cfg, s = async_run
+    ck = read_checkpoint(os.path.join(d, "ckpt.pt"))
+    assert ck["learner"]["steps"] == s["updates"]
+    assert int(ck["extra"]["replay"]["total_added"]) == s["tuples"]
+    assert ck["extra"]["counters"]["games"] == s["games"]
+    # The weights are trained ones: not the seed's initialisation.
+    torch.manual_seed(cfg.train.seed)
+    init = build_net(cfg.net).state_dict()
+    trained = ck["learner"]["net"]
+    assert any(not torch.equal(init[k], trained[k]) for k in init)
+    # The replay the training process kept is the one the learner trained on: every tuple.
+    ids = np.asarray(ck["extra"]["replay"]["tuple_id"])
+    assert np.array_equal(ids, np.arange(s["tuples"] - len(ids), s["tuples"]))
+
+
+def test_an_async_run_resumes_from_its_checkpoint(async_run, tmp_path):
+    d, cfg, s = async_run
+    import shutil
+
+    run = str(tmp_path / "run")
+    shutil.copytree(d, run)
+    more = _cfg("train.iterations=46", "train.updates_per_iteration=2")
+    s2 = train(more, run, resume=True, progress=False, final_eval=False)
+    assert s2["iterations"] == 46 and s2["games"] == s["games"] + 6 * 3
+    assert s2["tuples"] > s["tuples"] and s2["updates"] >= s["updates"]
+    rows = _rows(run)
+    assert [r["iteration"] for r in rows] == list(range(1, 47))
+    assert rows[40]["resumed_from"] == 40
+
+
+def test_a_killed_learner_process_is_one_clear_error(tmp_path):
+    cfg = _cfg("train.iterations=400")
+    killed = []
+
+    def kill(run, row):
+        if row["iteration"] == 3:
+            os.kill(run.updates.proc.pid, signal.SIGKILL)
+            killed.append(run.updates.proc.pid)
+
+    with pytest.raises(LearnerProcessExited, match="learner process exited.*--resume"):
+        train(cfg, str(tmp_path / "run"), progress=False, final_eval=False, on_iteration=kill)
+    assert killed
+    # The checkpoint before the kill is there to resume from.
+    assert os.path.exists(tmp_path / "run" / "ckpt.pt")
+
+
+def test_async_updates_settings_are_checked_when_the_config_loads():
+    with pytest.raises(ConfigError, match="async_updates.*ray"):
+        C.load(SMOKE, ["train.async_updates=true", "train.backend=ray"])
+    with pytest.raises(ConfigError, match="learner_priority"):
+        C.load(SMOKE, ["train.learner_priority=high"])
+    with pytest.raises(ConfigError, match="learner_threads"):
+        C.load(SMOKE, ["train.learner_threads=0"])
