@@ -152,6 +152,7 @@ def _run_learner(cfg_dict: dict, init: dict, inbox, outbox) -> None:
                 )
                 losses = []
             elif kind == "stop":
+                outbox.cancel_join_thread()  # nothing more will be read: exit at once
                 return
         if budget > 0 and len(replay):
             losses.append(learner.step(replay.sample(cfg.learner.batch, rng)))
@@ -188,10 +189,12 @@ class AsyncUpdates:
         self._check()
         self.inbox.put(("add", arrays))
 
-    def refresh(self, wait: bool = False, timeout: float = FINAL_TIMEOUT_S) -> bool:
+    def refresh(
+        self, wait: bool = False, ask_next: bool = True, timeout: float = FINAL_TIMEOUT_S
+    ) -> bool:
         """Apply the snapshot that has come back, if any (``wait``: wait for one), and ask
-        for the next; True if one was applied. The run's learner, net and sampling RNG then
-        hold the learner process's state of that moment."""
+        for the next (``ask_next``); True if one was applied. The run's learner, net and
+        sampling RNG then hold the learner process's state of that moment."""
         if not self.asked:
             self.inbox.put(("snapshot",))
             self.asked = True
@@ -210,7 +213,8 @@ class AsyncUpdates:
                     ) from None
         self._raise_if_error(msg)
         snap = _unpack(msg[1])
-        self.inbox.put(("snapshot",))  # the next one, to be back by the next iteration
+        if ask_next:  # the next one, to be back by the next iteration
+            self.inbox.put(("snapshot",))
         run = self.run
         run.learner.load_state_dict(snap["learner"])
         run.rng.bit_generator.state = snap["rng"]
@@ -229,7 +233,7 @@ class AsyncUpdates:
         once it has taken in every tuple sent before it."""
         try:
             self.refresh(wait=True)
-            self.refresh(wait=True)
+            self.refresh(wait=True, ask_next=False)
         finally:
             self.close()
 
