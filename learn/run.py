@@ -306,6 +306,7 @@ class Run:
         """The rows, then the checkpoint that counts them: a run killed between the two
         resumes from the previous checkpoint and cuts the logs back to it (``_restore_logs``),
         so no row is lost and none is written twice."""
+        t0 = time.perf_counter()
         row, logs = self._pending
         tc = self.cfg.train
         self._append("metrics.jsonl", [row])
@@ -314,6 +315,9 @@ class Run:
         self._append("shots.jsonl", shots)
         if self.iteration % max(tc.checkpoint_every, 1) == 0:
             self.save()
+        # The run's wall time counts its logs and checkpoints too (the next row's games/hour;
+        # a checkpoint of a full replay of 100,000 tuples is 49 MB).
+        self.wall += time.perf_counter() - t0
         self.history.append(row)
         if self.tb is not None:
             for k, v in row.items():
