@@ -1,11 +1,12 @@
 """Learner throughput: inference images/s by batch size, the search evaluator's (state, macro)
 pairs/s, Adam steps/s at batch 32, and self-play games/hour, tuples/hour and Adam steps/s side
-by side (configs/cpu.yaml under its fastfiz noise, updates included; as it is and with the Q
-fixed at the prior, net.q_residual_scale 0, where the search values next states without the
-net; each with its games one after another and with an iteration's 8 games side by side,
-selfplay.side_by_side 8, cpu.yaml's own; and with the run-out value, selfplay.value runout and
-learner.bootstrap value, where neither the search's next states nor the learner's targets pass
-through the net), for the small (configs/cpu.yaml) and the paper's network, on this machine.
+by side (configs/cpu.yaml under its fastfiz noise, updates included): cpu.yaml as it is (the
+run-out value, selfplay.value runout and learner.bootstrap value, so that neither the search's
+next states nor the learner's targets pass through the net; the Adam steps in a learner process
+beside self-play, train.async_updates), the same with the steps in turns, and cpu.yaml as it
+was before session 14 (the learned Q on next states, steps in turns) with its 8 games side by
+side, one by one and with the Q fixed at the prior (net.q_residual_scale 0), for the small
+(configs/cpu.yaml) and the paper's network, on this machine.
 
     python benchmarks/bench_learn.py [--json out.json] [--selfplay-s 30]
 """
@@ -22,23 +23,23 @@ import numpy as np
 import torch
 from bench_common import write_json
 
-#: (JSON key, what it is, ``--set`` overrides) of the self-play runs: cpu.yaml as it is (its
-#: games 8 side by side) and one by one; with the Q fixed at the prior; and with the run-out
-#: value valuing next states in the search and in the learner's targets.
+#: (JSON key, what it is, ``--set`` overrides) of the self-play runs: cpu.yaml as it is (the
+#: run-out value valuing next states in the search and in the learner's targets, its Adam steps
+#: in a learner process beside self-play, its games 8 side by side); the same with the steps in
+#: turns with self-play (the paper's loop); and cpu.yaml as it was before session 14 (the
+#: learned Q valuing next states, steps in turns), with its games side by side and one by one,
+#: and with the Q fixed at the prior.
+_BEFORE = ["train.async_updates=false", "selfplay.value=none", "learner.bootstrap=net"]
 SELFPLAY_RUNS = (
-    ("selfplay_cpu", "cpu.yaml, one by one", ["selfplay.side_by_side=1"]),
-    ("selfplay_cpu_side_by_side", "cpu.yaml (8 side by side)", []),
+    ("selfplay_cpu", "cpu.yaml: the run-out value, updates beside self-play", []),
+    ("selfplay_cpu_in_turns", "cpu.yaml, updates in turns", ["train.async_updates=false"]),
+    ("selfplay_learned_q", "the learned Q on next states, updates in turns", _BEFORE),
     (
-        "selfplay_cpu_prior_q",
-        "cpu.yaml, Q = prior, one by one",
-        ["net.q_residual_scale=0.0", "selfplay.side_by_side=1"],
+        "selfplay_learned_q_one_by_one",
+        "the learned Q, one by one, updates in turns",
+        [*_BEFORE, "selfplay.side_by_side=1"],
     ),
-    ("selfplay_cpu_prior_q_side_by_side", "cpu.yaml, Q = prior", ["net.q_residual_scale=0.0"]),
-    (
-        "selfplay_cpu_value",
-        "cpu.yaml, selfplay.value runout, learner.bootstrap value",
-        ["selfplay.value=runout", "learner.bootstrap=value"],
-    ),
+    ("selfplay_prior_q", "Q = prior, updates in turns", [*_BEFORE, "net.q_residual_scale=0.0"]),
 )
 
 
@@ -122,10 +123,8 @@ def main():
         dt = _time(lambda ev=ev, st=states, ms=six: ev.q(st, ms), 1.0)
         row["evaluator_pairs_per_s"] = sum(map(len, six)) / dt
         out["nets"][name] = row
-    # Self-play games/hour on this machine with configs/cpu.yaml (updates included), as it
-    # is and with the Q fixed at the prior (net.q_residual_scale 0: the search then values
-    # next states without the net, NetEvaluator / QPiNet.q_is_prior), each with its games
-    # one after another and side by side (selfplay.side_by_side).
+    # Self-play games/hour on this machine with configs/cpu.yaml (updates included), as it is
+    # and as SELFPLAY_RUNS changes it.
     for key, _, overrides in SELFPLAY_RUNS:
         with tempfile.TemporaryDirectory() as d:
             cfg = C.load(os.path.join(here, "..", "configs", "cpu.yaml"), overrides)
