@@ -35,7 +35,8 @@ def train(
         loop(cfg, run.iteration, lambda: run.step(sp), progress, on_iteration, run)
         if run.updates is not None:  # the learner's last state, into the last checkpoint
             run.updates.final()
-            run.save()
+            if run.iteration % max(cfg.train.checkpoint_every, 1) == 0:
+                run.save()  # (otherwise ``finish`` writes it)
     finally:
         if run.updates is not None:
             run.updates.close()

@@ -108,3 +108,13 @@ def test_async_updates_settings_are_checked_when_the_config_loads():
         C.load(SMOKE, ["train.learner_priority=high"])
     with pytest.raises(ConfigError, match="learner_threads"):
         C.load(SMOKE, ["train.learner_threads=0"])
+
+
+def test_the_last_checkpoint_is_the_final_state_between_checkpoint_intervals(tmp_path):
+    # 12 iterations, a checkpoint every 5: the last one is written by the end of the run,
+    # with the learner's state as it stopped (not the snapshot of iteration 10).
+    cfg = _cfg("train.iterations=12", "train.checkpoint_every=5")
+    s = train(cfg, str(tmp_path), progress=False, final_eval=False)
+    ck = read_checkpoint(str(tmp_path / "ckpt.pt"))
+    assert ck["extra"]["counters"]["iteration"] == 12
+    assert ck["learner"]["steps"] == s["updates"]
