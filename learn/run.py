@@ -377,6 +377,7 @@ def loop(cfg: C.TrainConfig, iteration: int, step, progress: bool, on_iteration,
             dynamic_ncols=True,
         )
     t_start = time.perf_counter()
+    loss = float("nan")  # the latest loss (an iteration whose steps did not come back has none)
     try:
         while iteration < tc.iterations:
             if tc.time_budget_s and time.perf_counter() - t_start > tc.time_budget_s:
@@ -385,13 +386,14 @@ def loop(cfg: C.TrainConfig, iteration: int, step, progress: bool, on_iteration,
             iteration = row["iteration"]
             if on_iteration is not None:
                 on_iteration(ctx, row)
+            loss = row.get("losses/loss_total", loss)
             if bar is not None:
                 bar.n = _done(tc, iteration, time.perf_counter() - t_start)
                 bar.set_postfix(  # counts as text: tqdm writes 10000 as "1e+4"
                     it=f"{iteration}/{tc.iterations}",
                     games=str(row["games"]),
                     tuples=str(row["tuples"]),
-                    loss=f"{row.get('losses/loss_total', float('nan')):.3f}",
+                    loss=f"{loss:.3f}",
                     run_out=f"{run_outs / max(games, 1):.2f}",
                     gph=f"{row['charts/games_per_hour']:.0f}",
                 )

@@ -258,3 +258,29 @@ def test_a_run_with_no_evaluation_games_writes_no_evaluation(tmp_path, capsys):
     assert "eval" not in json.loads((d / "summary.json").read_text())
     assert main([*argv[:-1], "1", "--fresh", "--set", "selfplay.games_per_iteration=2"]) == 0
     assert "held-out run-out" in capsys.readouterr().out and (d / "eval_final.png").exists()
+
+
+def test_the_progress_bar_keeps_the_latest_loss_through_rows_without_one(capsys):
+    """With train.async_updates an iteration whose steps have not come back has no loss: the
+    bar keeps showing the latest one instead of nan."""
+    from learn.run import loop
+
+    cfg = C.load(str(SMOKE))
+    cfg.train.iterations = 3
+    rows = iter(
+        [
+            {"iteration": 1, "games": 3, "tuples": 5, "losses/loss_total": 0.5},
+            {"iteration": 2, "games": 6, "tuples": 9},
+            {"iteration": 3, "games": 9, "tuples": 12, "losses/loss_total": 0.25},
+        ]
+    )
+
+    def step():
+        row = next(rows)
+        row["charts/games_per_hour"] = 1.0
+        return row, row["games"], 0
+
+    loop(cfg, 0, step, True, None, None)
+    err = capsys.readouterr().err.replace("\r", "\n")
+    shown = [part.split(",")[0] for part in err.split("loss=")[1:]]
+    assert "nan" not in shown and shown[-1] == "0.250" and "0.500" in shown, err
