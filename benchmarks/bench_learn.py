@@ -124,7 +124,12 @@ def main():
         row["evaluator_pairs_per_s"] = sum(map(len, six)) / dt
         out["nets"][name] = row
     # Self-play games/hour on this machine with configs/cpu.yaml (updates included), as it is
-    # and as SELFPLAY_RUNS changes it.
+    # and as SELFPLAY_RUNS changes it; after an untimed iteration, so that the first row does
+    # not pay for loading the compiled kernels.
+    with tempfile.TemporaryDirectory() as d:
+        warm = C.load(os.path.join(here, "..", "configs", "cpu.yaml"), _BEFORE)
+        warm.train.iterations = 1
+        train(warm, d, progress=False, final_eval=False)
     for key, _, overrides in SELFPLAY_RUNS:
         with tempfile.TemporaryDirectory() as d:
             cfg = C.load(os.path.join(here, "..", "configs", "cpu.yaml"), overrides)
