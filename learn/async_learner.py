@@ -1,10 +1,11 @@
 """Adam steps beside self-play (``train.async_updates``): the learner in a spawned process.
 
-In the synchronous loop (the paper's, the default) self-play waits while the learner takes
-``train.updates_per_iteration`` steps after each iteration's games. Here a spawned process
-holds a copy of the learner and the replay and steps whenever it has data, while the
-training process plays; self-play takes the learner's latest state at the start of each
-iteration, so the weights it plays with are at most about one iteration old.
+In the synchronous loop (the paper's, and the key's default; ``cpu.yaml`` turns it on)
+self-play waits while the learner takes ``train.updates_per_iteration`` steps after each
+iteration's games. Here a spawned process holds a copy of the learner and the replay and
+steps whenever it has data, while the training process plays; self-play takes the learner's
+latest state at the start of each iteration, so the weights it plays with are at most about
+one iteration old.
 
 - **At most as many updates as the synchronous loop**: the process earns
   ``updates_per_iteration`` steps for each iteration whose tuples reach it once the replay
@@ -16,9 +17,9 @@ iteration, so the weights it plays with are at most about one iteration old.
   idle: self-play's Python runs on one core between its parallel kernels (about 1.35 of 2
   cores busy on this machine).
 - **Nothing waits on a pipe**: tuples go to the process through a ``multiprocessing.Queue``
-  (its feeder thread writes them) and a reader thread inside the process takes them in
-  between steps; a snapshot comes back only when asked for, and the training process picks
-  it up without blocking at its next iteration.
+  (its feeder thread writes them), a reader thread inside the process takes them as they
+  arrive and the loop adds them between steps; a snapshot comes back only when asked for,
+  and the training process picks it up without blocking at its next iteration.
 - **Checkpoints** are the synchronous loop's files: the training process keeps its own copy of
   the replay (the same tuples, added in the same order) and writes the checkpoint with the
   learner state, sampling RNG and step count of the latest snapshot. Steps taken after that
