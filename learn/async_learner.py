@@ -99,7 +99,7 @@ def _run_learner(cfg_dict: dict, init: dict, inbox, outbox) -> None:
     tc = cfg.train
     if tc.learner_priority == "idle":
         _idle_priority()
-    torch.set_num_threads(max(tc.learner_threads, 1))
+    torch.set_num_threads(tc.learner_threads)
     learner = Learner(build_net(cfg.net), cfg.learner, device=init["device"])
     learner.load_state_dict(init["learner"])
     replay = ReplayBuffer(tc.replay_capacity)
@@ -182,7 +182,9 @@ class AsyncUpdates:
             name="ninepool-learner",
         )
         self.proc.start()
-        self.asked = False  # a snapshot was asked for and has not come back yet
+        # One snapshot request is always outstanding: this one, then each applied snapshot
+        # asks for the next (``refresh``).
+        self.inbox.put(("snapshot",))
         self.losses = []  # the losses of the steps of the snapshot applied last
 
     def add(self, arrays: dict) -> None:
@@ -196,9 +198,6 @@ class AsyncUpdates:
         """Apply the snapshot that has come back, if any (``wait``: wait for one), and ask
         for the next (``ask_next``); True if one was applied. The run's learner, net and
         sampling RNG then hold the learner process's state of that moment."""
-        if not self.asked:
-            self.inbox.put(("snapshot",))
-            self.asked = True
         deadline = time.monotonic() + timeout
         while True:
             try:

@@ -2,6 +2,7 @@
 
 import json
 import os
+import shutil
 import signal
 
 import numpy as np
@@ -72,8 +73,6 @@ def test_the_last_checkpoint_holds_the_learners_final_state(async_run):
 
 def test_an_async_run_resumes_from_its_checkpoint(async_run, tmp_path):
     d, cfg, s = async_run
-    import shutil
-
     run = str(tmp_path / "run")
     shutil.copytree(d, run)
     more = _cfg("train.iterations=46", "train.updates_per_iteration=2")
