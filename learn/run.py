@@ -421,7 +421,7 @@ def after_iteration(run: Run):
 def finish(run: Run, final_eval: bool, extra: dict | None = None) -> dict:
     """The last checkpoint, the plots, the final evaluation and ``summary.json``."""
     tc = run.cfg.train
-    if run.iteration and (run.iteration % max(tc.checkpoint_every, 1)):
+    if run.iteration and run.saved != run.iteration:  # the final state is not on disk yet
         run.save()
     summary = {
         "run_dir": run.dir,

@@ -33,10 +33,10 @@ def train(
         run.updates = AsyncUpdates(run)
     try:
         loop(cfg, run.iteration, lambda: run.step(sp), progress, on_iteration, run)
-        if run.updates is not None:  # the learner's last state, into the last checkpoint
+        if run.updates is not None:
             run.updates.final()
-            if run.iteration % max(cfg.train.checkpoint_every, 1) == 0:
-                run.save()  # (otherwise ``finish`` writes it)
+            # The learner's last state is newer than any checkpoint on disk: finish writes it.
+            run.saved = None
     finally:
         if run.updates is not None:
             run.updates.close()
