@@ -125,6 +125,21 @@ def convergence_step(level: np.ndarray, frac: float = 0.1):
     return 0 if len(outside) == 0 else int(outside[-1]) + 1 if outside[-1] + 1 < n else None
 
 
+def changed(y: np.ndarray, frac: float = 0.1, t_min: float = 2.0) -> bool:
+    """Whether series ``y`` changed beyond its noise: Welch's t between the means of its first
+    and last ``frac`` (at least 3 finite samples each) is at least ``t_min``. A loss that only
+    scatters about one level has no "90% of its change" to mark."""
+    y = np.asarray(y, dtype=float)
+    y = y[np.isfinite(y)]
+    k = max(int(len(y) * frac), 3)
+    if len(y) < 2 * k:
+        return False
+    a, b = y[:k], y[-k:]
+    se = np.sqrt(a.var(ddof=1) / k + b.var(ddof=1) / k)
+    diff = abs(a.mean() - b.mean())
+    return bool(diff > 0 and (se == 0 or diff / se >= t_min))
+
+
 def _rows(path):
     if not os.path.exists(path):
         return []
@@ -139,8 +154,9 @@ LOSS_COLOURS = {"loss_total": "C0", "loss_q": "C1", "loss_pi": "C2"}
 
 def plot_losses(rows: list, path: str):
     """Fig. 3: each loss per iteration (faint), its Kalman trend and, where the trend has
-    settled, a dotted line at the step where 90% of its change was done (``convergence_step``).
-    Returns {loss key: {"final_trend", "converged_at_update"}}."""
+    settled, a dotted line at the step where 90% of its change was done (``convergence_step``),
+    drawn only where the loss changed beyond its noise (``changed``; otherwise the legend says
+    so). Returns {loss key: {"final_trend", "changed", "converged_at_update"}}."""
     import matplotlib  # heavy: loaded only to draw
 
     matplotlib.use("Agg")
@@ -156,10 +172,13 @@ def plot_losses(rows: list, path: str):
                 name, colour = LOSS_NAMES[k], LOSS_COLOURS[k]
                 y = np.array([r[f"losses/{k}"] for r in rows], dtype=float)
                 lvl, _ = kalman_trend(y)
-                conv = convergence_step(lvl)
+                moved = changed(y)
+                conv = convergence_step(lvl) if moved else None
                 ax.plot(x, y, color=colour, alpha=0.35, lw=1, label=f"{name} per iteration")
                 ax.plot(x, lvl, color=colour, lw=2, label=f"{name} trend (Kalman)")
-                if conv is not None:
+                if not moved:  # a legend entry only: no line to mislead
+                    ax.plot([], [], " ", label=f"{name}: no change beyond its noise")
+                elif conv is not None:
                     ax.axvline(
                         x[conv],
                         ls=":",
@@ -168,6 +187,7 @@ def plot_losses(rows: list, path: str):
                     )
                 info[k] = {
                     "final_trend": float(lvl[-1]),
+                    "changed": moved,
                     "converged_at_update": None if conv is None else int(x[conv]),
                 }
             ax.set_xlabel("Adam steps")

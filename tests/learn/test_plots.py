@@ -7,7 +7,7 @@ from pathlib import Path
 import cv2
 import numpy as np
 
-from learn.plots import kalman_trend, plot_actions, plot_losses, trend_noise
+from learn.plots import changed, kalman_trend, plot_actions, plot_losses, trend_noise
 
 DATA = Path(__file__).resolve().parents[1] / "data"
 SIGMA = 0.01
@@ -93,6 +93,31 @@ def test_losses_of_a_real_run_are_not_undercut_by_their_trend(tmp_path):
         assert info[k]["final_trend"] > 0  # a squared error's trend (l_A ended at -0.023)
     conv = info["loss_q"]["converged_at_update"]
     assert conv is not None and 500 < conv < 900
+
+
+def test_a_loss_that_only_scatters_gets_no_convergence_line(tmp_path):
+    """Regression: make demo's 3-minute run, whose losses scatter about one level, was drawn
+    with "90% of its change done at step 533", a mark of a change that is noise. Now a
+    series that only scatters is flagged unchanged and gets no line; one that falls gets it."""
+    rng = np.random.default_rng(1)
+    flat = 0.2 + rng.normal(0, 0.03, 200)
+    truth, decay = noisy_decay(2, n=200)
+    assert not changed(flat) and changed(decay)
+    assert not changed(np.full(50, 0.1)) and not changed(flat[:5])  # constant; too short
+    rows = [
+        {
+            "updates": 4 * i,
+            "losses/loss_total": (f + d) / 2,
+            "losses/loss_q": f,
+            "losses/loss_pi": d,
+        }
+        for i, (f, d) in enumerate(zip(flat, decay))
+    ]
+    info = plot_losses(rows, tmp_path / "losses.png")
+    assert info["loss_q"]["changed"] is False and info["loss_q"]["converged_at_update"] is None
+    assert info["loss_pi"]["changed"] is True
+    conv = info["loss_pi"]["converged_at_update"]  # 90% of the fall is done at t = 8 ln 10
+    assert conv is not None and 4 * 10 < conv < 4 * 40
 
 
 def test_actions_png_is_drawn(tmp_path):
