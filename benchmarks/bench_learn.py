@@ -73,8 +73,9 @@ def main():
     table = make_table("9ft")
     rng = np.random.default_rng(0)
     here = os.path.dirname(os.path.abspath(__file__))
+    cpu_yaml = os.path.join(here, "..", "configs", "cpu.yaml")
     cfgs = {
-        "cpu": C.load(os.path.join(here, "..", "configs", "cpu.yaml")),
+        "cpu": C.load(cpu_yaml),
         "paper": C.load(os.path.join(here, "..", "configs", "paper.yaml")),
     }
     out = {"threads": torch.get_num_threads(), "nets": {}}
@@ -127,12 +128,12 @@ def main():
     # and as SELFPLAY_RUNS changes it; after an untimed iteration, so that the first row does
     # not pay for loading the compiled kernels.
     with tempfile.TemporaryDirectory() as d:
-        warm = C.load(os.path.join(here, "..", "configs", "cpu.yaml"), _BEFORE)
+        warm = C.load(cpu_yaml, _BEFORE)
         warm.train.iterations = 1
         train(warm, d, progress=False, final_eval=False)
     for key, _, overrides in SELFPLAY_RUNS:
         with tempfile.TemporaryDirectory() as d:
-            cfg = C.load(os.path.join(here, "..", "configs", "cpu.yaml"), overrides)
+            cfg = C.load(cpu_yaml, overrides)
             cfg.train.time_budget_s = args.selfplay_s
             s = train(cfg, d, progress=False, final_eval=False)
             with open(os.path.join(d, "metrics.jsonl")) as f:

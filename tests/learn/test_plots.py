@@ -101,7 +101,7 @@ def test_a_loss_that_only_scatters_gets_no_convergence_line(tmp_path):
     series that only scatters is flagged unchanged and gets no line; one that falls gets it."""
     rng = np.random.default_rng(1)
     flat = 0.2 + rng.normal(0, 0.03, 200)
-    truth, decay = noisy_decay(2, n=200)
+    _, decay = noisy_decay(2, n=200)
     assert not changed(flat) and changed(decay)
     assert not changed(np.full(50, 0.1)) and not changed(flat[:5])  # constant; too short
     rows = [
