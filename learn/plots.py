@@ -152,11 +152,17 @@ LOSS_NAMES = {"loss_total": "l", "loss_q": "l_A", "loss_pi": "l_a"}
 LOSS_COLOURS = {"loss_total": "C0", "loss_q": "C1", "loss_pi": "C2"}
 
 
+SETTLED_BY = 0.75  # a trend has settled when 90% of its change was done in this share of a run
+
+
 def plot_losses(rows: list, path: str):
     """Fig. 3: each loss per iteration (faint), its Kalman trend and, where the trend has
-    settled, a dotted line at the step where 90% of its change was done (``convergence_step``),
-    drawn only where the loss changed beyond its noise (``changed``; otherwise the legend says
-    so). Returns {loss key: {"final_trend", "changed", "converged_at_update"}}."""
+    settled, a dotted line at the step where 90% of its change was done (``convergence_step``).
+    The line is drawn only where the loss changed beyond its noise (``changed``) and that step
+    falls in the first ``SETTLED_BY`` of the run; otherwise the legend says which: "no change
+    beyond its noise", or "still rising (falling) at the end" for a trend that drifts to the
+    last step (its 90% mark would sit near the end of any steady drift). Returns {loss key:
+    {"final_trend", "changed", "settled", "converged_at_update"}}."""
     import matplotlib  # heavy: loaded only to draw
 
     matplotlib.use("Agg")
@@ -174,11 +180,16 @@ def plot_losses(rows: list, path: str):
                 lvl, _ = kalman_trend(y)
                 moved = changed(y)
                 conv = convergence_step(lvl) if moved else None
+                settled = conv is not None and conv < SETTLED_BY * len(y)
                 ax.plot(x, y, color=colour, alpha=0.35, lw=1, label=f"{name} per iteration")
                 ax.plot(x, lvl, color=colour, lw=2, label=f"{name} trend (Kalman)")
                 if not moved:  # a legend entry only: no line to mislead
                     ax.plot([], [], " ", label=f"{name}: no change beyond its noise")
-                elif conv is not None:
+                elif not settled:
+                    way = "rising" if lvl[-1] > lvl[0] else "falling"
+                    ax.plot([], [], " ", label=f"{name}: still {way} at the end")
+                    conv = None
+                else:
                     ax.axvline(
                         x[conv],
                         ls=":",
@@ -188,6 +199,7 @@ def plot_losses(rows: list, path: str):
                 info[k] = {
                     "final_trend": float(lvl[-1]),
                     "changed": moved,
+                    "settled": settled,
                     "converged_at_update": None if conv is None else int(x[conv]),
                 }
             ax.set_xlabel("Adam steps")

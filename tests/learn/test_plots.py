@@ -120,6 +120,51 @@ def test_a_loss_that_only_scatters_gets_no_convergence_line(tmp_path):
     assert conv is not None and 4 * 10 < conv < 4 * 40
 
 
+def test_a_loss_still_drifting_at_the_end_gets_no_convergence_line(tmp_path):
+    """Regression: make demo's l_A rose steadily over its whole run and was drawn with "90% of
+    its change done at step 1081" (of 1,270), which reads as settled. A steady drift now gets
+    no line and is called still rising (or falling); a decay that levels off keeps its line."""
+    rng = np.random.default_rng(3)
+    n = 300
+    rising = np.linspace(0.19, 0.22, n) + rng.normal(0, 0.02, n)
+    falling = rising[::-1].copy()
+    _, decay = noisy_decay(4, n=n)
+    rows = [
+        {"updates": 4 * i, "losses/loss_total": r, "losses/loss_q": f, "losses/loss_pi": d}
+        for i, (r, f, d) in enumerate(zip(rising, falling, decay))
+    ]
+    info = plot_losses(rows, tmp_path / "losses.png")
+    for k in ("loss_total", "loss_q"):
+        assert info[k]["changed"] is True and info[k]["settled"] is False, k
+        assert info[k]["converged_at_update"] is None, k
+    assert info["loss_pi"]["settled"] is True
+    assert 4 * 10 < info["loss_pi"]["converged_at_update"] < 4 * 40
+    assert_picture(tmp_path / "losses.png", (440, 1210, 3), 0.005)
+
+
+def test_the_legend_names_the_drift(tmp_path, monkeypatch):
+    """The legend says which way an unsettled loss drifts."""
+    import matplotlib.axes
+
+    labels = []
+    real_legend = matplotlib.axes.Axes.legend
+
+    def spy(ax, *a, **kw):
+        labels.extend(t for t in ax.get_legend_handles_labels()[1])
+        return real_legend(ax, *a, **kw)
+
+    monkeypatch.setattr(matplotlib.axes.Axes, "legend", spy)
+    rng = np.random.default_rng(5)
+    up = np.linspace(0.1, 0.2, 200) + rng.normal(0, 0.01, 200)
+    rows = [
+        {"updates": i, "losses/loss_total": u, "losses/loss_q": u, "losses/loss_pi": d}
+        for i, (u, d) in enumerate(zip(up, up[::-1]))
+    ]
+    plot_losses(rows, tmp_path / "losses.png")
+    assert "l: still rising at the end" in labels and "l_a: still falling at the end" in labels
+    assert not any("90%" in t for t in labels)
+
+
 def test_actions_png_is_drawn(tmp_path):
     rng = np.random.default_rng(0)
     shots = [
