@@ -68,6 +68,13 @@ class SearchConfig:
     #: can also change the macro (a hard shot whose perfect trial looked best loses to an
     #: easier one once noise is replayed).
     robust_across_macros: bool = False
+    #: With ``robust > 0``: rounds of successive halving after the first replays. Each round
+    #: keeps the better half of the candidates still in (by their mean so far; rounded up)
+    #: and gives each as many more replays as it has had, so that after ``h`` rounds the few
+    #: left have ``robust * 2**h`` each; the choice is the best of those left. Precision goes
+    #: where the choice is made for a fraction of the replays that ``robust * 2**h`` for
+    #: every candidate would cost. ``0``: one round (every candidate ``robust`` replays).
+    robust_halving: int = 0
 
     # --- Option: try the policy itself first ------------------------------------------
     #: ``True``: the first trial of each root sub-node plays ``pi(s, A)`` exactly (no
@@ -110,6 +117,8 @@ class SearchConfig:
             raise ValueError(f"robust must be >= 0, got {self.robust}")
         if self.robust_candidates < 1:
             raise ValueError(f"robust_candidates must be >= 1, got {self.robust_candidates}")
+        if self.robust_halving < 0:
+            raise ValueError(f"robust_halving must be >= 0, got {self.robust_halving}")
         if self.depth not in (1, 2):
             raise ValueError(f"depth must be 1 or 2, got {self.depth}")
         if self.depth2_trials < 1:

@@ -135,7 +135,8 @@ class Decision:
 
 @dataclasses.dataclass(frozen=True)
 class RobustReplays:
-    """The noisy replays of the robust option, ``M = config.robust`` per candidate.
+    """The noisy replays of the robust option, ``M = config.robust`` per candidate (with
+    ``robust_halving``, more for the candidates kept, each round's rows after the last's).
 
     Each row is a transition of the game under its noise model: ``(s, A_c, a_c + noise, r,
     s', terminal)`` for candidate ``c``; a learner can use them as Q(s, A_c) samples.
@@ -711,43 +712,43 @@ def _decide(
                 ]
                 extra = [c for c in best if c not in set(robust_children.tolist())]
                 robust_children = np.concatenate([robust_children, np.array(extra, np.int64)])
-            robust_values = np.zeros(len(robust_children))
             sub_macro = {int(sb): k for k, sb in enumerate(tree.subs_of(ROOT))}
             owners = np.array([sub_macro[int(tree.child_sub[c])] for c in robust_children])
-            if callable(getattr(game, "simulate_noisy_batch", None)):
-                # All candidates, whatever their macro, in one simulate_noisy_batch call.
-                robust_values, replays = yield from _robust_values(
+            cand_micros = tree.child_micro[robust_children]
+            draws = np.full(len(robust_children), config.robust, dtype=np.int64)
+            means, replays = yield from _robust_round(
+                game, evaluator, state, macros, owners, cand_micros, None, config, robust_rng, stats
+            )
+            alive = np.arange(len(robust_children))
+            parts = [replays]
+            for _ in range(config.robust_halving):
+                if len(alive) <= 1:
+                    break
+                # The better half (rounded up) by mean so far; a stable sort keeps the earlier
+                # candidate on ties.
+                alive = alive[np.argsort(-means[alive], kind="stable")[: (len(alive) + 1) // 2]]
+                more = int(draws[alive[0]])  # as many again as each has had
+                part_means, part = yield from _robust_round(
                     game,
                     evaluator,
                     state,
-                    [macros[int(k)] for k in owners],
-                    tree.child_micro[robust_children],
+                    macros,
+                    owners[alive],
+                    cand_micros[alive],
+                    more,
                     config,
                     robust_rng,
                     stats,
-                    per_row=True,
                 )
-            else:
-                # One simulate_noisy call per macro among the candidates (ascending index).
-                parts = []
-                for k in np.unique(owners):
-                    rows = owners == k
-                    robust_values[rows], part = yield from _robust_values(
-                        game,
-                        evaluator,
-                        state,
-                        macros[int(k)],
-                        tree.child_micro[robust_children[rows]],
-                        config,
-                        robust_rng,
-                        stats,
-                    )
-                    # Candidate indices of ``part`` are local to ``rows``: map them back.
-                    where = np.flatnonzero(rows)
-                    part = dataclasses.replace(part, candidate=where[part.candidate])
-                    parts.append(part)
+                means[alive] = (means[alive] * draws[alive] + part_means * more) / (
+                    draws[alive] + more
+                )
+                draws[alive] += more
+                parts.append(dataclasses.replace(part, candidate=alive[part.candidate]))
+            if len(parts) > 1:
                 replays = RobustReplays.concat(parts)
-            pick = int(np.argmax(robust_values))
+            robust_values = means
+            pick = int(alive[np.argmax(robust_values[alive])])
             child = int(robust_children[pick])
             value = float(robust_values[pick])
             best_macro = int(owners[pick])
@@ -777,6 +778,52 @@ def _decide(
     )
 
 
+def _robust_round(
+    game: Any,
+    evaluator: Evaluator,
+    state: Any,
+    macros: Sequence[Any],
+    owners: np.ndarray,
+    candidates: np.ndarray,
+    draws: Optional[int],
+    config: SearchConfig,
+    rng: np.random.Generator,
+    stats: SearchStats,
+):
+    """One round of the robust replays: ``draws`` (``config.robust`` when None) noisy replays
+    of each candidate micro ``[C, d]``, candidate ``i`` of macro ``macros[owners[i]]``.
+    All candidates in one ``simulate_noisy_batch`` call where the game has it, else one
+    ``simulate_noisy`` call per macro among them (ascending index). Returns (their mean values
+    ``[C]``, the ``RobustReplays`` with candidate indices into this round's ``candidates``)."""
+    if callable(getattr(game, "simulate_noisy_batch", None)):
+        return (
+            yield from _robust_values(
+                game,
+                evaluator,
+                state,
+                [macros[int(k)] for k in owners],
+                candidates,
+                config,
+                rng,
+                stats,
+                per_row=True,
+                draws=draws,
+            )
+        )
+    values = np.zeros(len(candidates))
+    parts = []
+    for k in np.unique(owners):
+        rows = owners == k
+        micros = candidates[rows]
+        values[rows], part = yield from _robust_values(
+            game, evaluator, state, macros[int(k)], micros, config, rng, stats, draws=draws
+        )
+        # Candidate indices of ``part`` are local to ``rows``: map them back.
+        where = np.flatnonzero(rows)
+        parts.append(dataclasses.replace(part, candidate=where[part.candidate]))
+    return values, RobustReplays.concat(parts)
+
+
 def _robust_values(
     game: Any,
     evaluator: Evaluator,
@@ -787,8 +834,10 @@ def _robust_values(
     rng: np.random.Generator,
     stats: SearchStats,
     per_row: bool = False,
+    draws: Optional[int] = None,
 ):
-    """Mean value of each candidate micro ``[C, d]`` over ``M = config.robust`` noisy replays.
+    """Mean value of each candidate micro ``[C, d]`` over ``M`` noisy replays (``draws``, or
+    ``config.robust`` when None).
 
     ``macro`` is the candidates' one macro, or with ``per_row`` a sequence of ``C`` macros
     (one per candidate) for a game with ``simulate_noisy_batch``.
@@ -798,7 +847,7 @@ def _robust_values(
     for their non-terminal outcomes; the value of a replay is ``r + gamma * max Q(s', .)``.
     Returns (float ``[C]``, the ``RobustReplays`` in row order).
     """
-    draws = config.robust
+    draws = config.robust if draws is None else int(draws)
     rows = np.repeat(candidates, draws, axis=0)
     seed = int(rng.integers(0, 2**_SEED_BITS))
     stats.noisy_simulate_calls += 1

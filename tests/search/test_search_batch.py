@@ -73,6 +73,14 @@ CONFIGS = {
     "robust across macros": SearchConfig(
         batch_size=8, max_steps=30, robust=4, robust_candidates=2, robust_across_macros=True
     ),
+    "robust halving": SearchConfig(
+        batch_size=8,
+        max_steps=30,
+        robust=4,
+        robust_candidates=5,
+        robust_across_macros=True,
+        robust_halving=2,
+    ),
     "depth 2": SearchConfig(batch_size=4, max_steps=10, depth=2, depth2_trials=3),
     "capped": SearchConfig(batch_size=8, max_trials=12),
 }

@@ -184,6 +184,69 @@ def test_robust_needs_a_noisy_game():
         plan(SequenceGame([0.0] * 10), CountingEvaluator(), "s0", SearchConfig(robust=8), rng=0)
 
 
+def test_robust_halving_spends_the_replays_on_the_candidates_still_in():
+    """``robust_halving=h``: after the first M replays each, h rounds each keep the better half
+    (rounded up) of the candidates still in and give each as many replays again; the choice
+    is the best of those left. Here 12 candidates: 12 x 20, then 6 x 20, 3 x 40 and 2 x 80,
+    so the two finalists have 160 replays each."""
+    evaluator = CountingEvaluator(means={"shot": [0.6]})
+    config = SearchConfig(robust=20, robust_candidates=12, robust_halving=3)
+    game = CliffGame()
+    d = plan(game, evaluator, "s0", config, rng=4)
+    assert game.noisy_rows == [12 * 20, 6 * 20, 3 * 40, 2 * 80]
+    assert d.stats.noisy_simulate_calls == 4
+    rep = d.robust_replays
+    counts = np.bincount(rep.candidate, minlength=12)
+    assert sorted(counts.tolist()) == [20] * 6 + [40] * 3 + [80] + [160] * 2
+    # Each round kept the better half by the mean over the replays so far.
+    first = np.array([rep.value[rep.candidate == c][:20].mean() for c in range(12)])
+    np.testing.assert_array_equal(counts > 20, np.isin(np.arange(12), np.argsort(-first)[:6]))
+    # The robust values are the means over every replay of a candidate; the pick is the
+    # better finalist, even where an eliminated candidate's fewer replays averaged more.
+    means = np.array([rep.value[rep.candidate == c].mean() for c in range(12)])
+    np.testing.assert_allclose(d.robust_values, means)
+    finalists = np.flatnonzero(counts == 160)
+    pick = finalists[np.argmax(means[finalists])]
+    assert d.child == d.robust_children[pick] and d.value == pytest.approx(means[pick])
+    # The first round is the one-round search's, replay for replay (the same seed stream).
+    one = plan(CliffGame(), evaluator, "s0", replace(config, robust_halving=0), rng=4)
+    np.testing.assert_array_equal(one.robust_replays.value, rep.value[: 12 * 20])
+    np.testing.assert_array_equal(one.robust_children, d.robust_children)
+    # More rounds than halvings left stop at one candidate.
+    game = CliffGame()
+    plan(game, evaluator, "s0", replace(config, robust_candidates=3, robust_halving=5), rng=4)
+    assert game.noisy_rows == [3 * 20, 2 * 20, 1 * 40]
+    # A search (rng 1) where an eliminated candidate's 20 replays averaged more than either
+    # finalist's 160: the finalist is still the choice.
+    d = plan(CliffGame(), evaluator, "s0", config, rng=1)
+    rep = d.robust_replays
+    counts = np.bincount(rep.candidate, minlength=12)
+    assert np.argmax(d.robust_values) not in np.flatnonzero(counts == 160)
+    assert counts[list(d.robust_children).index(d.child)] == 160
+
+
+def test_robust_halving_across_macros_per_macro_and_batched_agree():
+    """Halving rounds go through the same calls as the first: one simulate_noisy_batch per
+    round where the game has it, else one simulate_noisy per macro still in; the candidates
+    left keep their macro, and both paths make the same choice."""
+    ev = CountingEvaluator(means={"cliff": [0.75], "safe": [0.5]})
+    config = SearchConfig(
+        robust=50, robust_candidates=8, robust_across_macros=True, robust_halving=2
+    )
+    batched, per_macro = _BatchTwoRoutesGame(), TwoRoutesGame()
+    a = plan(batched, ev, "s0", config, rng=2)
+    b = plan(per_macro, ev, "s0", config, rng=2)
+    assert batched.noisy_rows == [] and batched.batch_rows == [9 * 50, 5 * 50, 3 * 100]
+    assert sum(per_macro.noisy_rows) == 9 * 50 + 5 * 50 + 3 * 100
+    assert a.macro == b.macro == "safe"
+    np.testing.assert_array_equal(a.robust_children, b.robust_children)
+
+
+def test_robust_halving_must_not_be_negative():
+    with pytest.raises(ValueError, match="robust_halving"):
+        SearchConfig(robust=8, robust_halving=-1)
+
+
 # --- anytime stopping -----------------------------------------------------------------
 
 
