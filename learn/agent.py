@@ -56,10 +56,10 @@ class RLAgent(PlannerAgent):
     differ only in their Q and pi; ``"checkpoint"`` the ones it was trained with (a smaller
     search in ``cpu.yaml``). Given ``net`` and ``search`` (self-play, the training run's own
     evaluation) the player searches with ``search``. ``batch_size``, ``max_steps``,
-    ``max_trials`` (-1: no cap), ``max_macros`` and ``robust`` (when not 0) then replace single
-    settings: ``rl:budget=checkpoint,max_steps=200``. ``explore`` scales the trials'
-    exploration around pi(s, A) (1: the paper's scales; below 1 the search stays nearer the
-    learned micro; by default ``NOISY_EXPLORE`` under noise, 1 without, as for ``mcts``).
+    ``max_trials`` (-1: no cap), ``max_macros``, ``robust`` and ``robust_halving`` (when not 0)
+    then replace single settings: ``rl:budget=checkpoint,max_steps=200``. ``explore`` scales
+    the trials' exploration around pi(s, A) (1: the paper's scales; below 1 the search stays
+    nearer the learned micro; by default ``NOISY_EXPLORE`` under noise, 1 without, as for ``mcts``).
     ``value``: the value of the positions a trial leaves (``ninepool_ti.game.value``):
     ``"runout"`` the fitted run-out value that ships, ``"none"`` the net's max Q, or a model
     file; by default ``runout`` for a player loaded from a file (the shipped weights or
@@ -70,6 +70,7 @@ class RLAgent(PlannerAgent):
 
     name = "rl"
     plans_for_noise = True
+    python_only = ("net", "search")  # objects, not spec values (make_agent refuses them there)
 
     def __init__(
         self,
@@ -83,6 +84,7 @@ class RLAgent(PlannerAgent):
         batch_size: int = 0,
         max_steps: int = 0,
         robust: int = 0,
+        robust_halving: int = 0,
         max_trials: int = 0,
         budget: str = "",
         explore: float | None = None,
@@ -98,6 +100,7 @@ class RLAgent(PlannerAgent):
             ("batch_size", batch_size),
             ("max_steps", max_steps),
             ("robust", robust),
+            ("robust_halving", robust_halving),
             ("max_macros", max_macros),
         ):
             if count < 0:
@@ -122,7 +125,12 @@ class RLAgent(PlannerAgent):
             mcts = MCTSAgent(noise=noise)
             search, sweep = mcts.config, mcts.sweep
             max_macros = asked_macros or mcts.max_macros
-        change = {"batch_size": batch_size, "max_steps": max_steps, "robust": robust}
+        change = {
+            "batch_size": batch_size,
+            "max_steps": max_steps,
+            "robust": robust,
+            "robust_halving": robust_halving,
+        }
         search = dataclasses.replace(search, **{k: v for k, v in change.items() if v})
         if max_trials:
             search = dataclasses.replace(search, max_trials=None if max_trials < 0 else max_trials)

@@ -13,6 +13,7 @@ import numpy as np
 
 from ninepool_ti.agents.base import Agent, Choice
 from ninepool_ti.agents.registry import register
+from ninepool_ti.errors import ConfigError
 from ninepool_ti.game import rules
 from ninepool_ti.game.omega import difficulties, macros, macros_batch, natural_speed, with_sweeps
 from ninepool_ti.physics.noise import noise_or_none
@@ -52,6 +53,13 @@ class GreedyAgent(Agent):
     def __init__(
         self, n_macros: int = 4, noise=None, robust: int = 8, top: int = 6, sweep: bool = False
     ):
+        for key, count, least in (
+            ("n_macros", n_macros, 1),
+            ("top", top, 1),
+            ("robust", robust, 0),
+        ):
+            if count < least:
+                raise ConfigError(f"agent 'greedy' option {key!r} must be >= {least}, not {count}")
         self.n_macros = n_macros
         self.sweep = sweep  # off: the baseline as published; on: mcts's snooker escapes too
         self.noise = noise_or_none(noise)

@@ -144,14 +144,22 @@ class MCTSAgent(PlannerAgent):
         max_steps: int = 200,
         robust: int = 0,
         robust_candidates: int = 8,
+        robust_halving: int = 0,
         noisy_trials: bool = False,
         sigma_deg: float | None = None,
         max_macros: int = 8,
-        seed: int = 0,
         sweep: bool = True,
         explore: float | None = None,
         value: str = "none",
     ):
+        if sigma_deg is not None and (
+            isinstance(sigma_deg, bool)
+            or not isinstance(sigma_deg, (int, float))
+            or not 0 < sigma_deg < float("inf")
+        ):
+            raise ConfigError(
+                f"agent 'mcts' option 'sigma_deg' must be a number above 0, not {sigma_deg!r}"
+            )
         noisy = is_noisy(noise)
         # Under execution noise the search ranks its best candidates by replays under noise.
         config = SearchConfig(
@@ -160,6 +168,7 @@ class MCTSAgent(PlannerAgent):
             robust=robust or (NOISY_ROBUST["robust"] if noisy else 0),
             robust_candidates=robust_candidates,
             robust_across_macros=noisy,
+            robust_halving=robust_halving,
             # A sweep macro's policy is an exact shot found by simulation: try it as is.
             mean_first=sweep,
         )

@@ -11,6 +11,7 @@ from __future__ import annotations
 import functools
 import inspect
 import json
+import math
 from importlib.metadata import entry_points
 
 from ninepool_ti.agents.base import Agent
@@ -63,24 +64,36 @@ def make_agent(spec: str, noise=None, **defaults) -> Agent:
     plan for it. An option the agent does not take is a ``ConfigError`` that lists the ones
     it does."""
     name, kw = parse_spec(spec)
+    given = set(kw)  # the options the spec itself names
     cls = _lookup(name)
     if getattr(cls, "plans_for_noise", False) and is_noisy(noise):
         defaults = {"noise": noise, **defaults}
     for k, v in defaults.items():
         kw.setdefault(k, v)
     if cls is not None:
-        sig = inspect.signature(cls.__init__).parameters
+        # A class without an __init__ of its own takes no options (object's takes *args).
+        own = cls.__init__ is not object.__init__
+        sig = inspect.signature(cls.__init__).parameters if own else {}
         params = [p for p in sig if p != "self"]
         bad = sorted(set(kw) - set(params))
         if bad and not any(p.kind is p.VAR_KEYWORD for p in sig.values()):
+            takes = ", ".join(params) if params else "none"
             raise ConfigError(
-                f"agent {name!r} has no option {', '.join(map(repr, bad))}; it takes "
-                + ", ".join(params)
+                f"agent {name!r} has no option {', '.join(map(repr, bad))}; it takes {takes}"
+            )
+        hidden = sorted(given & set(getattr(cls, "python_only", ())))
+        if hidden:
+            raise ConfigError(
+                f"agent {name!r} option {hidden[0]!r} takes a Python object: give it in code, "
+                "not in a spec"
             )
         for key, value in kw.items():
             default = sig[key].default if key in sig else None
             _check_option(name, key, value, default)
-    return get_agent(name, **kw)
+    try:
+        return get_agent(name, **kw)
+    except ValueError as e:  # a setting the agent's search refuses (SearchConfig's checks)
+        raise ConfigError(f"agent {name!r}: {e}") from None
 
 
 def _check_option(agent: str, key: str, value, default) -> None:
@@ -93,7 +106,8 @@ def _check_option(agent: str, key: str, value, default) -> None:
         want = "an integer"
     elif isinstance(default, float):
         ok = isinstance(value, (int, float)) and not isinstance(value, bool)
-        want = "a number"
+        ok = ok and math.isfinite(value)
+        want = "a finite number"
     else:
         return  # None or a string default: the agent checks the value itself
     if not ok:

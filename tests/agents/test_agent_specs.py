@@ -50,6 +50,35 @@ def test_eval_takes_a_spec_and_says_what_is_wrong(tmp_path, capsys):
     assert "no option 'bogus'" in err and "Traceback" not in err
 
 
+@pytest.mark.parametrize(
+    "spec, says",
+    [
+        ("mcts:robust=-5", "agent 'mcts': robust must be >= 0, got -5"),
+        ("mcts:batch_size=0", "agent 'mcts': batch_size must be >= 1"),
+        ("mcts:robust_halving=-1", "agent 'mcts': robust_halving must be >= 0"),
+        ("random:sweep=true", "agent 'random' has no option 'sweep'; it takes none"),
+        ("mcts:sigma_deg=abc", "'sigma_deg' must be a number above 0, not 'abc'"),
+        ("mcts:sigma_deg=-1", "'sigma_deg' must be a number above 0, not -1"),
+        ("greedy:top=0", "'top' must be >= 1, not 0"),
+        ("greedy:n_macros=-1", "'n_macros' must be >= 1, not -1"),
+        ("greedy:robust=-1", "'robust' must be >= 0, not -1"),
+        ("rl:net=foo", "option 'net' takes a Python object"),
+        ("rl:search=foo", "option 'search' takes a Python object"),
+        ("rl:robust_halving=-2", "'robust_halving' must be >= 0, not -2"),
+    ],
+)
+def test_a_bad_option_value_is_one_line_before_any_game(spec, says, capsys):
+    """Values the option checks used to let through failed later with a traceback (a
+    ValueError of the search's config, a TypeError of a class without options, an argmax of
+    nothing): each is now one line, exit status 2."""
+    with pytest.raises(ConfigError) as e:
+        make_agent(spec, noise="fastfiz")
+    assert says in str(e.value)
+    assert main(["eval", "--agent", spec, "--games", "1", "--quiet"]) == 2
+    err = capsys.readouterr().err
+    assert says in err and "Traceback" not in err and len(err.strip().splitlines()) == 1
+
+
 def test_planners_rerank_by_noisy_replays_only_under_noise():
     from ninepool_ti.agents import for_noise
     from search import SearchConfig
