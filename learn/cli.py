@@ -44,8 +44,18 @@ def add_train(sub) -> None:
         metavar="SECTION.KEY=VALUE",
         help="override a config value, e.g. --set selfplay.noise=fastfiz (repeatable)",
     )
-    t.add_argument("--fresh", action="store_true", help="delete --run-dir first")
-    t.add_argument("--time-budget", type=float, help="stop after this many seconds")
+    t.add_argument(
+        "--fresh",
+        action="store_true",
+        help="delete --run-dir first (only a run's directory: one with config.yaml, ckpt.pt "
+        "or metrics.jsonl, or an empty one)",
+    )
+    t.add_argument(
+        "--time-budget",
+        type=float,
+        help="stop training after this many seconds (0: no limit); checked after each "
+        "iteration, so the last iteration and the final evaluation come on top",
+    )
     t.add_argument("--iterations", type=int, help="override train.iterations")
     t.add_argument("--no-eval", action="store_true", help="skip the final evaluation")
     t.add_argument("--quiet", action="store_true", help="no progress bar")
@@ -92,9 +102,19 @@ def cmd_train(args) -> int:
         )
     elif os.path.exists(run_dir) and not os.path.isdir(run_dir):
         raise ConfigError(f"--run-dir {run_dir} is a file, not a directory")
+    if args.fresh and os.path.isdir(run_dir) and os.listdir(run_dir) and not _is_run(run_dir):
+        raise ConfigError(
+            f"--fresh deletes a run directory; {run_dir} holds files but no run "
+            "(no config.yaml, ckpt.pt or metrics.jsonl): not deleted"
+        )
     made = not args.resume and (args.fresh or not os.path.exists(run_dir))
     if args.fresh:
         fresh_dir(run_dir)
+    if not args.resume:
+        try:
+            os.makedirs(run_dir, exist_ok=True)
+        except OSError as e:
+            raise ConfigError(f"cannot make --run-dir {run_dir}: {e.strerror}") from None
     try:
         summary = train(
             cfg, run_dir, resume=args.resume, progress=not args.quiet, final_eval=not args.no_eval
@@ -119,6 +139,13 @@ def cmd_train(args) -> int:
     print(f"{msg}; run in {run_dir}")
     return 0
 
+
+def _is_run(path: str) -> bool:
+    """Whether ``path`` holds a training run (what ``--fresh`` may delete)."""
+    return any(os.path.exists(os.path.join(path, f)) for f in RUN_MARKS)
+
+
+RUN_MARKS = ("config.yaml", "ckpt.pt", "metrics.jsonl")
 
 # A full, read-only or forbidden disk: the user's to fix, said in one line.
 _DISK_ERRORS = (errno.ENOSPC, errno.EDQUOT, errno.EROFS, errno.EACCES, errno.EPERM, errno.EFBIG)

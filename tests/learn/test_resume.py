@@ -332,6 +332,34 @@ def test_a_bad_train_input_is_one_line_before_any_work(
     assert not (tmp_path / "r").exists()
 
 
+def test_fresh_deletes_only_a_runs_directory(tmp_path, capsys, monkeypatch):
+    """Regression: ``--fresh`` deleted whatever --run-dir named (a folder of someone's files,
+    or ``.``). It now refuses a non-empty folder without a run's files, in one line, and
+    leaves it as it was; a run's folder or an empty one it still starts over."""
+    import learn.cli
+
+    monkeypatch.setattr(learn.cli, "train", _no_work)
+    mine = tmp_path / "notarun"
+    mine.mkdir()
+    (mine / "thesis.txt").write_text("years of work")
+    assert _cli("--config", str(SMOKE), "--run-dir", str(mine), "--fresh") == 2
+    assert "holds files but no run" in _one_line(capsys.readouterr().err)
+    assert (mine / "thesis.txt").read_text() == "years of work"
+    run = tmp_path / "run"
+    run.mkdir()
+    (run / "config.yaml").write_text("name: old\n")
+    (run / "old.png").write_text("x")
+    with pytest.raises(AssertionError, match="training started"):
+        _cli("--config", str(SMOKE), "--run-dir", str(run), "--fresh")
+    assert not (run / "old.png").exists()  # the old run was deleted before training
+
+
+def test_an_impossible_run_dir_is_one_line(tmp_path, capsys):
+    (tmp_path / "file").write_text("")
+    assert _cli("--config", str(SMOKE), "--run-dir", str(tmp_path / "file" / "run")) == 2
+    assert "cannot make --run-dir" in _one_line(capsys.readouterr().err)
+
+
 def test_a_run_that_fails_before_its_first_checkpoint_leaves_no_folder(
     tmp_path, capsys, monkeypatch
 ):
