@@ -24,6 +24,7 @@ import hashlib
 import io
 import os
 import sys
+import tempfile
 import time
 import warnings
 
@@ -86,6 +87,33 @@ def _lighten_frontend() -> bool:
     return True
 
 
+def _env_threads(text: str) -> int:
+    """NINEPOOL_THREADS as a thread count (a whole number, 1 or more), else one line."""
+    try:
+        n = int(text)
+    except ValueError:
+        n = 0
+    if n < 1:
+        raise ConfigError(
+            f"NINEPOOL_THREADS must be a whole number of threads, 1 or more, not {text[:40]!r}"
+        )
+    return n
+
+
+def _writable_cache(path: str) -> str:
+    """NINEPOOL_TI_CACHE where a file can be written in it (made if missing), else one line:
+    Taichi itself finds out only when it writes the cache at exit, and crashes there."""
+    try:
+        os.makedirs(path, exist_ok=True)
+        with tempfile.NamedTemporaryFile(dir=path):
+            pass
+    except OSError as e:
+        raise ConfigError(
+            f"NINEPOOL_TI_CACHE={path[:80]}: cannot write the kernel cache there ({e.strerror})"
+        ) from None
+    return path
+
+
 def init(arch: str | None = None, fp: str | None = None, threads: int | None = None) -> str:
     """Initialise Taichi once per process and return the arch actually in use ("cpu"/"cuda").
 
@@ -109,7 +137,7 @@ def init(arch: str | None = None, fp: str | None = None, threads: int | None = N
             )
         return _STATE["arch"]
     if threads is None and os.environ.get("NINEPOOL_THREADS"):
-        threads = int(os.environ["NINEPOOL_THREADS"])
+        threads = _env_threads(os.environ["NINEPOOL_THREADS"])
     kwargs = dict(
         default_fp=ti.f64 if want_fp == "f64" else ti.f32,
         default_ip=ti.i32,
@@ -121,7 +149,7 @@ def init(arch: str | None = None, fp: str | None = None, threads: int | None = N
         kwargs["cpu_max_num_threads"] = int(threads)
     if os.environ.get("NINEPOOL_TI_CACHE"):
         # A separate kernel cache (the benchmark's cold-compile measurement uses an empty one).
-        kwargs["offline_cache_file_path"] = os.environ["NINEPOOL_TI_CACHE"]
+        kwargs["offline_cache_file_path"] = _writable_cache(os.environ["NINEPOOL_TI_CACHE"])
     # ti.init prints a banner on stdout; keep stdout for our own output (JSON, tables).
     with contextlib.redirect_stdout(io.StringIO()):
         if want == "cpu":

@@ -99,3 +99,23 @@ def test_source_lines_read_once_are_those_inspect_reads():
     again = kernel_impl.getsourcelines(_kernel_with_an_undefined_name.__wrapped__)
     assert got == inspect.getsourcelines(_kernel_with_an_undefined_name.__wrapped__)
     assert again == got and again[0] is not got[0]  # a fresh list each call
+
+
+def test_bad_thread_counts_and_cache_folders_are_one_line_before_taichi_starts(tmp_path):
+    """NINEPOOL_THREADS=abc was a ValueError traceback and -1 a Taichi one; a kernel cache
+    folder that cannot be written crashed the process at exit (status 139), after its
+    output. Both are now checked before ti.init, in one line."""
+    import pytest
+
+    from ninepool_ti.errors import ConfigError
+
+    assert runtime._env_threads("3") == 3
+    for bad in ("abc", "-1", "0", "1.5"):
+        with pytest.raises(ConfigError, match="NINEPOOL_THREADS must be a whole number"):
+            runtime._env_threads(bad)
+    good = tmp_path / "new" / "cache"
+    assert runtime._writable_cache(str(good)) == str(good) and good.is_dir()
+    assert list(good.iterdir()) == []  # the probe leaves nothing behind
+    (tmp_path / "file").write_text("")
+    with pytest.raises(ConfigError, match="NINEPOOL_TI_CACHE=.*cannot write the kernel cache"):
+        runtime._writable_cache(str(tmp_path / "file" / "cache"))
