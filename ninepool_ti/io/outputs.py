@@ -24,7 +24,7 @@ from ninepool_ti.errors import InputError, NinepoolError
 def check_output(path: str, option: str, suffixes=()) -> str:
     """Refuse ``path`` (given as ``option``) unless it can be written: the suffix is one of
     ``suffixes`` (when given), it is not a folder, and its nearest existing ancestor is a
-    writable folder. Creates nothing. Returns ``path``."""
+    writable folder (a file is made there and removed at once). Returns ``path``."""
     if not path:
         raise InputError("needs a file name", field=option)
     suffix = os.path.splitext(path)[1].lower()
@@ -42,6 +42,16 @@ def check_output(path: str, option: str, suffixes=()) -> str:
         raise InputError(f"cannot make a folder for {path!r}: {parent!r} is a file", field=option)
     if not os.access(parent, os.W_OK | os.X_OK):
         raise InputError(f"cannot write {path!r}: {parent!r} is not writable", field=option)
+    # os.access answers yes to root for folders no one can write in (/proc, a read-only
+    # mount): a file made and removed there says for sure, before the work.
+    try:
+        fd, probe = tempfile.mkstemp(dir=parent, prefix=".ninepool-probe.")
+        os.close(fd)
+        os.unlink(probe)
+    except OSError as e:
+        raise InputError(
+            f"cannot write {path!r}: {parent!r} takes no files ({e.strerror})", field=option
+        ) from None
     return path
 
 
@@ -96,11 +106,14 @@ class Outputs:
             os.mkdir(d)
             self._made.append(d)
         base = os.path.basename(target)
-        fd, tmp = tempfile.mkstemp(
-            dir=os.path.dirname(os.path.abspath(target)),
-            prefix=f".{base[:100]}.",
-            suffix=".tmp" + os.path.splitext(base)[1],
-        )
+        try:
+            fd, tmp = tempfile.mkstemp(
+                dir=os.path.dirname(os.path.abspath(target)),
+                prefix=f".{base[:100]}.",
+                suffix=".tmp" + os.path.splitext(base)[1],
+            )
+        except OSError as e:  # said of the user's file, not of the temporary one
+            raise NinepoolError(f"could not write {target!r}: {e.strerror}") from None
         os.close(fd)
         self._tmp.append((tmp, target))
         return tmp
@@ -116,9 +129,10 @@ class Outputs:
             except BaseException:
                 self._abort()
                 raise
+        targets = self._targets()
         self._abort()
         if isinstance(err, OSError):
-            raise NinepoolError(f"could not write {self._targets()}: {err}") from None
+            raise NinepoolError(f"could not write {targets}: {err.strerror or err}") from None
         return False
 
     def _targets(self) -> str:

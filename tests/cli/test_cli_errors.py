@@ -323,6 +323,36 @@ def test_eval_checks_its_outputs_before_the_first_game(
     assert sorted(os.listdir(tmp_path)) == ["AFILE", "DIR", "DIR.json"]
 
 
+def test_a_folder_that_takes_no_files_is_found_before_the_first_game(
+    tmp_path, monkeypatch, capsys
+):
+    """Regression: os.access says yes to root for a folder no file can be made in (here one
+    where making a file fails, as /proc or a read-only mount does), so eval played every game
+    and then failed, naming its temporary file. The check now makes and removes a file there
+    first; the probe leaves nothing, and a writer's failure names the user's file."""
+    played = []
+    monkeypatch.setattr(cli, "evaluate", lambda *a, **kw: played.append(1))
+    target = tmp_path / "ro" / "e.json"
+    (tmp_path / "ro").mkdir()
+    real = outputs.tempfile.mkstemp
+
+    def refuse(*a, dir=None, **kw):
+        if os.path.abspath(dir) == str(tmp_path / "ro"):
+            raise PermissionError(13, "Read-only file system")
+        return real(*a, dir=dir, **kw)
+
+    monkeypatch.setattr(outputs.tempfile, "mkstemp", refuse)
+    assert main(["eval", "--games", "1", "--quiet", "--json", str(target)]) == 2
+    err = one_line(capsys)
+    assert "--json" in err and "takes no files (Read-only file system)" in err
+    assert played == [] and os.listdir(tmp_path / "ro") == []
+    outputs.check_output(str(tmp_path / "ok.json"), "--json")
+    assert os.listdir(tmp_path) == ["ro"]
+    with pytest.raises(Exception, match=r"could not write '.*e\.json': Read-only file system"):
+        with outputs.Outputs() as out:
+            out.path(str(target))
+
+
 def test_eval_makes_folders_and_writes_the_json_and_png(tmp_path):
     js, png = tmp_path / "runs" / "e.json", tmp_path / "missing" / "dir" / "h.png"
     args = [
