@@ -45,6 +45,19 @@ def load_player(checkpoint: str, device: str = "cpu"):
     return net, cfg
 
 
+def _check_device(device) -> None:
+    """The ``device`` option: a torch device of type cpu or cuda, cuda only where torch sees
+    one (else loading the weights failed, blaming the checkpoint)."""
+    try:
+        dev = torch.device(device)
+    except (RuntimeError, TypeError):
+        dev = None
+    if dev is None or dev.type not in ("cpu", "cuda"):
+        raise ConfigError(f"agent 'rl' option 'device' must be cpu or cuda[:N], not {device!r}")
+    if dev.type == "cuda" and not torch.cuda.is_available():
+        raise ConfigError(f"agent 'rl' option 'device' is {device!r} but torch sees no CUDA device")
+
+
 class RLAgent(PlannerAgent):
     """``checkpoint``: a training checkpoint or weights file (default: the weights that ship
     with the package, ``learn.weights.DEFAULT``); or pass ``net`` and ``search`` directly.
@@ -105,6 +118,7 @@ class RLAgent(PlannerAgent):
         ):
             if count < 0:
                 raise ConfigError(f"agent 'rl' option {key!r} must be >= 0, not {count}")
+        _check_device(device)
         if max_trials < -1:
             raise ConfigError(f"agent 'rl' option 'max_trials' must be >= -1, not {max_trials}")
         asked_macros = max_macros

@@ -13,6 +13,7 @@ import json
 import math
 import os
 import sys
+import warnings
 from importlib.metadata import entry_points
 
 import numpy as np
@@ -578,11 +579,23 @@ def _positive(s):
     return v
 
 
+def _one_line_warning(message, category, filename, lineno, file=None, line=None):
+    """The CLI's warnings: one line on stderr, without the source line Python adds."""
+    print(f"ninepool: warning: {' '.join(str(message).split())}", file=file or sys.stderr)
+
+
 def main(argv=None) -> int:
     argv = list(sys.argv[1:] if argv is None else argv)
+    warnings.showwarning = _one_line_warning
     first = next((a for a in argv if not a.startswith("-")), None)
     parser = build_parser(load_plugins=first not in BUILTIN)
-    args = parser.parse_args(argv)
+    args, extra = parser.parse_known_args(argv)
+    if extra:  # said by the command's name (argparse leaves them to the top parser)
+        prog = f"ninepool {args.command}" if getattr(args, "command", None) else "ninepool"
+        parser.exit(
+            2,
+            f"{prog}: error: unrecognized arguments: {' '.join(extra)} (see {prog} --help)\n",
+        )
     args.argv = argv
     if not getattr(args, "func", None):
         parser.print_help()

@@ -205,7 +205,10 @@ class RunOutValue:
             raise ConfigError(
                 f"{path} is not a run-out value of these features (fit one with ninepool fit-value)"
             )
-        return cls(record["weights"], record.get("provenance"))
+        try:
+            return cls(record.get("weights"), record.get("provenance"))
+        except (ConfigError, TypeError, ValueError) as e:
+            raise ConfigError(f"{path}: {e}") from None
 
 
 def load_value(spec) -> RunOutValue | None:

@@ -169,7 +169,9 @@ def init(arch: str | None = None, fp: str | None = None, threads: int | None = N
     if want == "cuda" and name != "cuda":
         # The user insisted on CUDA; say so rather than run silently on the CPU.
         warnings.warn(
-            "NINEPOOL_ARCH=cuda requested but no CUDA device: running on the CPU", stacklevel=2
+            "cuda was asked for (--arch cuda or NINEPOOL_ARCH=cuda) but there is no CUDA device: "
+            "running on the CPU",
+            stacklevel=2,
         )
     _lighten_frontend()
     layout.set_precision(want_fp)

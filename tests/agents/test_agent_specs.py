@@ -65,6 +65,7 @@ def test_eval_takes_a_spec_and_says_what_is_wrong(tmp_path, capsys):
         ("rl:net=foo", "option 'net' takes a Python object"),
         ("rl:search=foo", "option 'search' takes a Python object"),
         ("rl:robust_halving=-2", "'robust_halving' must be >= 0, not -2"),
+        ("rl:device=foo", "'device' must be cpu or cuda[:N], not 'foo'"),
     ],
 )
 def test_a_bad_option_value_is_one_line_before_any_game(spec, says, capsys):
@@ -153,3 +154,28 @@ def test_planners_explore_wider_under_noise_unless_told():
     np.testing.assert_allclose(game.micro_space.sigma, MICRO_SIGMA * NOISY_EXPLORE)
     with pytest.raises(ConfigError, match="selfplay.explore"):
         from_dict({"selfplay": {"explore": -1}}, "test")
+
+
+def test_a_value_file_of_the_wrong_size_is_named(tmp_path):
+    import json
+
+    from ninepool_ti.game.value import DEFAULT
+
+    doc = json.loads(open(DEFAULT).read())
+    doc["weights"] = doc["weights"][:3]
+    bad = tmp_path / "vbad.json"
+    bad.write_text(json.dumps(doc))
+    with pytest.raises(ConfigError, match=r"vbad\.json: a run-out value needs 20 weights"):
+        make_agent(f"mcts:value={bad}", noise="fastfiz")
+
+
+def test_an_unknown_argument_names_its_command(capsys):
+    """argparse leaves a subcommand's unknown arguments to the top parser, which said
+    "ninepool: error" and pointed to ninepool --help; now it names the command."""
+    with pytest.raises(SystemExit) as e:
+        main(["eval", "--bogus", "1"])
+    assert e.value.code == 2
+    err = capsys.readouterr().err.strip()
+    assert (
+        err == "ninepool eval: error: unrecognized arguments: --bogus 1 (see ninepool eval --help)"
+    )
