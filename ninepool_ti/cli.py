@@ -394,7 +394,7 @@ def add_eval(sub) -> None:
         default="greedy",
         help="agent name (random, greedy, mcts, rl), optionally with options: "
         "greedy:sweep=true, mcts:robust=64,sweep=false, rl:budget=checkpoint (rl searches "
-        "with mcts's budget unless told to use the one it was trained with)",
+        "with mcts's budget unless told to use the one it was trained with) (greedy)",
     )
     e.add_argument("--games", type=_positive, default=200, help="games to play (200)")
     e.add_argument(
@@ -409,7 +409,7 @@ def add_eval(sub) -> None:
         "--seed",
         type=_seed,
         default=0,
-        help="seed in [0, 2^64): the same seed replays the same games",
+        help="seed in [0, 2^64): the same seed replays the same games (0)",
     )
     e.add_argument(
         "--noise",
@@ -425,7 +425,9 @@ def add_eval(sub) -> None:
         "--checkpoint",
         help="rl only: a training checkpoint or weights file (default: the shipped weights)",
     )
-    e.add_argument("--table", choices=["9ft", "7ft"], default="9ft")
+    e.add_argument(
+        "--table", choices=["9ft", "7ft"], default="9ft", help="the table played on (9ft)"
+    )
     e.add_argument("--arch", choices=["cpu", "cuda"], help="Taichi backend")
     e.add_argument("--quiet", action="store_true", help="no progress bar")
 
@@ -438,8 +440,10 @@ def add_play(sub) -> None:
         "replay page)",
         cmd_play,
     )
-    pl.add_argument("--agent", default="greedy", help="as for eval: a name, options after ':'")
-    pl.add_argument("--seed", type=_seed, default=0, help="seed in [0, 2^64)")
+    pl.add_argument(
+        "--agent", default="greedy", help="as for eval: a name, options after ':' (greedy)"
+    )
+    pl.add_argument("--seed", type=_seed, default=0, help="seed in [0, 2^64) (0)")
     pl.add_argument(
         "--noise", default="fastfiz", help="execution noise: fastfiz (default), none, fastfiz*0.5"
     )
@@ -454,7 +458,9 @@ def add_play(sub) -> None:
         "--checkpoint",
         help="rl only: a training checkpoint or weights file (default: the shipped weights)",
     )
-    pl.add_argument("--table", choices=["9ft", "7ft"], default="9ft")
+    pl.add_argument(
+        "--table", choices=["9ft", "7ft"], default="9ft", help="the table played on (9ft)"
+    )
     pl.add_argument("--arch", choices=["cpu", "cuda"], help="Taichi backend")
 
 
@@ -491,7 +497,9 @@ def add_fit_value(sub) -> None:
     f.add_argument(
         "--checkpoint", help="rl only: a training checkpoint or weights file (the shipped)"
     )
-    f.add_argument("--table", choices=["9ft", "7ft"], default="9ft")
+    f.add_argument(
+        "--table", choices=["9ft", "7ft"], default="9ft", help="the table played on (9ft)"
+    )
     f.add_argument("--arch", choices=["cpu", "cuda"], help="Taichi backend")
     f.add_argument("--quiet", action="store_true", help="no progress bar")
 

@@ -197,3 +197,21 @@ def test_a_progress_bar_on_a_terminal(tmp_path, capsys, monkeypatch):
     code, _ = run(tmp_path, GOOD)
     assert code == 0
     assert "simulate" in capsys.readouterr().err
+
+
+@pytest.mark.parametrize("cmd", ["eval", "play", "fit-value"])
+def test_help_gives_the_defaults_a_user_would_otherwise_guess(capsys, cmd):
+    """Every option of eval, play and fit-value has a help line, and the player, seed and
+    table say their defaults."""
+    import argparse
+
+    from ninepool_ti.cli import build_parser
+
+    parser = build_parser()
+    sub = next(a for a in parser._actions if isinstance(a, argparse._SubParsersAction))
+    page = sub.choices[cmd]
+    for action in page._actions:
+        assert action.help, (cmd, action.option_strings)
+    helps = {a.dest: a.help for a in page._actions}
+    for dest in ("agent", "seed", "table"):
+        assert f"({page.get_default(dest)})" in helps[dest], (cmd, dest)
