@@ -269,7 +269,8 @@ def _coerce(key: str, hint, v, source: str):
         return v
     if hint in (int, float):
         if isinstance(v, bool) or not isinstance(v, (int, float)):
-            raise ConfigError(f"{source}: {key} must be a number, got {v!r}")
+            kind = "a whole number" if hint is int else "a number"
+            raise ConfigError(f"{source}: {key} must be {kind}, got {v!r}")
         if not math.isfinite(v):
             raise ConfigError(f"{source}: {key} must be a finite number, got {v!r}")
         if hint is int:

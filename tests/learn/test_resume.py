@@ -306,7 +306,7 @@ def _no_work(*a, **kw):
         (["--set", "selfplay.noise=fastfizz"], "selfplay.noise: unknown noise model 'fastfizz'"),
         (["--set", "selfplay.noise=fastfiz*-1"], "selfplay.noise: noise scale must be a number in"),
         (["--set", "net.height=100"], "net.height must be 125"),
-        (["--set", "train.threads=two"], "train.threads must be a number"),
+        (["--set", "train.threads=two"], "train.threads must be a whole number, got 'two'"),
         (["--iterations", "-3"], "--iterations must be 1 or more, not -3"),
         (["--iterations", "0"], "--iterations must be 1 or more, not 0"),
         (["--time-budget", "-5"], "--time-budget must be 0 (none) or more seconds, not -5"),
