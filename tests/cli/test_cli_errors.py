@@ -323,9 +323,7 @@ def test_eval_checks_its_outputs_before_the_first_game(
     assert sorted(os.listdir(tmp_path)) == ["AFILE", "DIR", "DIR.json"]
 
 
-def test_a_folder_that_takes_no_files_is_found_before_the_first_game(
-    tmp_path, monkeypatch, capsys
-):
+def test_a_folder_that_takes_no_files_is_found_before_the_first_game(tmp_path, monkeypatch, capsys):
     """Regression: os.access says yes to root for a folder no file can be made in (here one
     where making a file fails, as /proc or a read-only mount does), so eval played every game
     and then failed, naming its temporary file. The check now makes and removes a file there
