@@ -366,7 +366,7 @@ def test_a_run_that_fails_before_its_first_checkpoint_leaves_no_folder(
     import learn.cli
 
     def fails(cfg, run_dir, **kw):
-        os.makedirs(run_dir)
+        os.makedirs(run_dir, exist_ok=True)  # the command made it already
         (Path(run_dir) / "config.yaml").write_text("name: x\n")
         raise ConfigError("the Ray cluster has 0 CPUs")
 
