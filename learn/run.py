@@ -393,7 +393,7 @@ def loop(cfg: C.TrainConfig, iteration: int, step, progress: bool, on_iteration,
                     it=f"{iteration}/{tc.iterations}",
                     games=str(row["games"]),
                     tuples=str(row["tuples"]),
-                    loss=f"{loss:.3f}",
+                    loss=f"{loss:.3f}" if loss == loss else "none yet",  # NaN: no step back
                     run_out=f"{run_outs / max(games, 1):.2f}",
                     gph=f"{row['charts/games_per_hour']:.0f}",
                 )
