@@ -15,7 +15,7 @@ from learn import weights
 from learn.config import from_dict
 from learn.learner import read_checkpoint
 from learn.net_evaluator import NetEvaluator
-from learn.nets import build_net
+from learn.nets import build_net, check_device
 from ninepool_ti import ConfigError
 from ninepool_ti.agents import MCTSAgent, PlannerAgent, for_noise
 from ninepool_ti.physics import is_noisy
@@ -43,19 +43,6 @@ def load_player(checkpoint: str, device: str = "cpu"):
     net.load_state_dict(ck["learner"]["net"])
     net.to(device).eval()
     return net, cfg
-
-
-def _check_device(device) -> None:
-    """The ``device`` option: a torch device of type cpu or cuda, cuda only where torch sees
-    one (else loading the weights failed, blaming the checkpoint)."""
-    try:
-        dev = torch.device(device)
-    except (RuntimeError, TypeError):
-        dev = None
-    if dev is None or dev.type not in ("cpu", "cuda"):
-        raise ConfigError(f"agent 'rl' option 'device' must be cpu or cuda[:N], not {device!r}")
-    if dev.type == "cuda" and not torch.cuda.is_available():
-        raise ConfigError(f"agent 'rl' option 'device' is {device!r} but torch sees no CUDA device")
 
 
 class RLAgent(PlannerAgent):
@@ -118,7 +105,7 @@ class RLAgent(PlannerAgent):
         ):
             if count < 0:
                 raise ConfigError(f"agent 'rl' option {key!r} must be >= 0, not {count}")
-        _check_device(device)
+        check_device(device, "agent 'rl' option 'device'")
         if max_trials < -1:
             raise ConfigError(f"agent 'rl' option 'max_trials' must be >= -1, not {max_trials}")
         asked_macros = max_macros

@@ -140,12 +140,13 @@ def cmd_train(args) -> int:
     return 0
 
 
+RUN_MARKS = ("config.yaml", "ckpt.pt", "metrics.jsonl")  # files only a run's folder holds
+
+
 def _is_run(path: str) -> bool:
     """Whether ``path`` holds a training run (what ``--fresh`` may delete)."""
     return any(os.path.exists(os.path.join(path, f)) for f in RUN_MARKS)
 
-
-RUN_MARKS = ("config.yaml", "ckpt.pt", "metrics.jsonl")
 
 # A full, read-only or forbidden disk: the user's to fix, said in one line.
 _DISK_ERRORS = (errno.ENOSPC, errno.EDQUOT, errno.EROFS, errno.EACCES, errno.EPERM, errno.EFBIG)

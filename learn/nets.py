@@ -34,6 +34,7 @@ import torch
 from torch import nn
 from torch.nn import functional as F
 
+from ninepool_ti import ConfigError
 from ninepool_ti.game import MICRO_HIGH, MICRO_LOW, heuristic_q
 from ninepool_ti.game import default_micros as _default_micros
 
@@ -307,6 +308,20 @@ class QPiNet(nn.Module):
     def count_parameters(self, trainable_only: bool = True) -> int:
         """Number of (trainable) parameters."""
         return sum(p.numel() for p in self.parameters() if p.requires_grad or not trainable_only)
+
+
+def check_device(name, what: str) -> str:
+    """``name`` where the nets may run: a torch device of type cpu or cuda, cuda only where
+    torch sees one; else a ConfigError that names the setting ``what``. Returns ``name``."""
+    try:
+        dev = torch.device(name)
+    except (RuntimeError, TypeError):
+        dev = None
+    if dev is None or dev.type not in ("cpu", "cuda"):
+        raise ConfigError(f"{what} must be cpu or cuda[:N], not {name!r}")
+    if dev.type == "cuda" and not torch.cuda.is_available():
+        raise ConfigError(f"{what} is {name} but torch sees no CUDA device")
+    return name
 
 
 def build_net(cfg: Union[NetConfig, Mapping, None] = None, **overrides) -> QPiNet:

@@ -28,7 +28,7 @@ from learn import config as C
 from learn import weights
 from learn.agent import RLAgent, load_player
 from learn.learner import Learner, atomic_write, read_checkpoint
-from learn.nets import Q_PARAMS, build_net
+from learn.nets import Q_PARAMS, build_net, check_device
 from learn.plots import plot_run
 from learn.replay_buffer import ReplayBuffer, stack_transitions
 from learn.selfplay import SelfPlay
@@ -73,9 +73,7 @@ def init_net(net: torch.nn.Module, path: str) -> dict:
 def _device(name: str) -> str:
     if name == "auto":
         return "cuda" if torch.cuda.is_available() else "cpu"
-    if name == "cuda" and not torch.cuda.is_available():
-        raise ConfigError("train.device is cuda but torch sees no CUDA device")
-    return name
+    return check_device(name, "train.device")
 
 
 LOGS = ("metrics.jsonl", "shots.jsonl")
