@@ -74,9 +74,11 @@ def json_text(obj) -> str:
 
 __all__ = ["main", "build_parser", "command", "write_json_atomic"]
 
+TRACE_STEP = 0.02  # s: --trace-step's default
 TRACE_STEP_MIN = 1e-3  # s: --trace-step below a millisecond only makes files larger
 SCALE_RANGE = (50.0, 2000.0)  # render --scale, pixels per metre: 2000 makes 2940 x 5480 px
 FPS_MAX = 120
+FPS_DEFAULT = 20
 
 
 def _set_arch(args):
@@ -93,6 +95,8 @@ def _checked(batch, table, path):
 
 
 def cmd_simulate(args) -> int:
+    if args.trace_step is not None and not args.trace:
+        raise InputError("samples the paths of --trace; add --trace", field="--trace-step")
     check_output(args.output, "--output", (".json",))
     batch = load_shots(args.input, args.table)
     table = make_table(batch.table)
@@ -108,7 +112,7 @@ def cmd_simulate(args) -> int:
         batch,
         table,
         judge=bool(args.rules),
-        trace_step=args.trace_step if args.trace else None,
+        trace_step=(args.trace_step or TRACE_STEP) if args.trace else None,
         progress=sys.stderr.isatty() and not getattr(args, "quiet", False),
     )
     with Outputs() as o:
@@ -169,10 +173,16 @@ def cmd_eval(args) -> int:
 
 
 def cmd_play(args) -> int:
-    if args.fps > FPS_MAX:
+    if args.fps is not None and args.fps > FPS_MAX:
         raise InputError(f"must be at most {FPS_MAX}, not {args.fps}", field="--fps")
     check_output(args.output, "--output", (".gif", ".mp4") + HTML_SUFFIXES)
     page = os.path.splitext(args.output)[1].lower() in HTML_SUFFIXES  # one file, no PNG
+    for flag, given in (("--fps", args.fps), ("--mode", args.mode)):
+        if page and given is not None:  # the page plays in real time, scrubbed by the user
+            raise InputError(
+                f"sets the frames of a GIF or MP4; a replay page ({args.output}) has none",
+                field=flag,
+            )
     png = os.path.splitext(args.output)[0] + ".png"
     if not page:
         check_output(png, "--output", (".png",))
@@ -189,7 +199,12 @@ def cmd_play(args) -> int:
             write_replay(r.records, out.path(args.output), table, names=names, title=title)
         else:
             render_game(
-                r.records, table, out.path(args.output), mode=args.mode, fps=args.fps, names=names
+                r.records,
+                table,
+                out.path(args.output),
+                mode=args.mode or "fps",
+                fps=args.fps or FPS_DEFAULT,
+                names=names,
             )
             game_picture(r.records, table, out.path(png), names=names)
     wrote = args.output if page else f"{args.output} and {png}"
@@ -346,8 +361,7 @@ def add_simulate(sub) -> None:
     s.add_argument(
         "--trace-step",
         type=_number_in(TRACE_STEP_MIN, math.inf, "s"),
-        default=0.02,
-        help=f"path sampling step in s (0.02; at least {TRACE_STEP_MIN:g})",
+        help=f"with --trace: path sampling step in s ({TRACE_STEP:g}; at least {TRACE_STEP_MIN:g})",
     )
     s.add_argument(
         "--rules",
@@ -449,10 +463,14 @@ def add_play(sub) -> None:
     )
     pl.add_argument("--output", required=True, help="game.gif, game.mp4 or game.html")
     pl.add_argument(
-        "--mode", choices=["fps", "event"], default="fps", help="a frame per time step or per event"
+        "--mode",
+        choices=["fps", "event"],
+        help="GIF or MP4 only: a frame per time step or per event (fps)",
     )
     pl.add_argument(
-        "--fps", type=_positive, default=20, help=f"frames per second (20; at most {FPS_MAX})"
+        "--fps",
+        type=_positive,
+        help=f"GIF or MP4 only: frames per second ({FPS_DEFAULT}; at most {FPS_MAX})",
     )
     pl.add_argument(
         "--checkpoint",

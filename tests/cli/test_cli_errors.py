@@ -159,6 +159,31 @@ def test_the_shortest_trace_step_is_accepted(tmp_path):
     assert len(res["trace"]["cue"]) > res["t_total"] / 1e-3  # sampled at least every ms
 
 
+def test_a_trace_step_without_trace_is_refused_not_ignored(tmp_path, capsys):
+    code, out_dir = simulate(tmp_path, json.dumps(GOOD).encode(), "--trace-step", "0.05")
+    line = one_line(capsys)
+    assert code == 2 and "--trace-step" in line and "--trace" in line.split("--trace-step")[1]
+    assert os.listdir(out_dir) == []
+
+
+def test_trace_alone_samples_at_the_default_step(tmp_path):
+    code, out_dir = simulate(tmp_path, json.dumps(GOOD).encode(), "--trace")
+    assert code == 0
+    res = json.loads((out_dir / "r.json").read_text())["results"][0]
+    steps = res["t_total"] / cli.TRACE_STEP
+    assert steps - 1 <= len(res["trace"]["cue"]) <= steps + 12  # samples, plus the events
+
+
+@pytest.mark.parametrize("flag,value", [("--fps", "10"), ("--mode", "event"), ("--mode", "fps")])
+def test_frame_options_with_a_replay_page_are_refused(tmp_path, monkeypatch, capsys, flag, value):
+    monkeypatch.setattr(cli, "play_run", lambda *a, **kw: pytest.fail("played"))
+    out = tmp_path / "g.html"
+    assert main(["play", "--output", str(out), flag, value]) == 2
+    line = one_line(capsys)
+    assert flag in line and "replay page" in line
+    assert os.listdir(tmp_path) == []
+
+
 @pytest.mark.parametrize(
     "args,option",
     [
