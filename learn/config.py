@@ -413,9 +413,14 @@ def load(path: str, overrides=()) -> TrainConfig:
     """A config file, with ``overrides`` ["section.key=value", ...] (values parsed as YAML)."""
     text = read_text(path, "YAML config file", ConfigError)
     try:
-        d = yaml.safe_load(text) or {}
+        d = yaml.safe_load(text)
     except yaml.YAMLError as e:
         raise ConfigError(f"{path} is not valid YAML: {_one_line(e)}") from None
+    if d is None:  # empty, or comments only: most likely a file cut short, not "all defaults"
+        raise ConfigError(
+            f"{path} holds no settings (empty or comments only); start from a shipped config, "
+            f"e.g. --config cpu, and change it with --set section.key=value"
+        )
     source = f"{path} with --set" if overrides else path
     return from_dict(apply_overrides(d, overrides, path), source)
 

@@ -17,6 +17,9 @@ def test_specs_parse_json_values_and_keep_strings():
     )
     with pytest.raises(ConfigError, match="key=value"):
         parse_spec("greedy:sweep")
+    for spec in ("mcts:", "mcts:,", "mcts: "):  # a colon with nothing after it: a cut spec
+        with pytest.raises(ConfigError, match="no options after ':'"):
+            parse_spec(spec)
 
 
 def test_make_agent_applies_options_and_defaults():

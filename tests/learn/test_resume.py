@@ -298,6 +298,8 @@ def _no_work(*a, **kw):
         (["--config", "utf16.yaml"], "utf16.yaml is UTF-16 or UTF-32 text; save it as UTF-8"),
         (["--config", "latin1.yaml"], "latin1.yaml is not UTF-8 text (byte 0xe9 at offset 6)"),
         (["--config", "bad.yaml"], "bad.yaml is not valid YAML"),
+        (["--config", "empty.yaml"], "empty.yaml holds no settings (empty or comments only)"),
+        (["--config", "comments.yaml"], "comments.yaml holds no settings"),
         (["--set", "learner.lr=-1"], "learner.lr must be > 0, got -1"),
         (["--set", "train.iterations=2.5"], "train.iterations must be a whole number, got 2.5"),
         (["--set", "train.eval_games=-2"], "train.eval_games must be >= 0"),
@@ -324,6 +326,8 @@ def test_a_bad_train_input_is_one_line_before_any_work(
     (tmp_path / "utf16.yaml").write_text("name: x\n", encoding="utf-16")
     (tmp_path / "latin1.yaml").write_bytes("name: \xe9t\xe9\n".encode("latin-1"))
     (tmp_path / "bad.yaml").write_text("name: [x\n")
+    (tmp_path / "empty.yaml").write_text("")
+    (tmp_path / "comments.yaml").write_text("# train:\n#   iterations: 4\n")
     monkeypatch.chdir(tmp_path)
     if "--config" not in argv:
         argv = ["--config", str(SMOKE), *argv]
