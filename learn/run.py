@@ -2,8 +2,9 @@
 finish (last checkpoint, plots, final evaluation, ``summary.json``).
 
 A run directory holds ``config.yaml`` (resolved), ``metrics.jsonl`` (one row per iteration:
-losses/..., charts/...), TensorBoard events when ``tensorboard`` is installed, ``ckpt.pt``
-(nets, optimizer, replay, counters, RNG states; written atomically with a SHA-256),
+losses/..., charts/...; with ``train.async_updates``, a ``closing`` row after the last, for the
+steps the learner process took after it), TensorBoard events when ``tensorboard`` is installed,
+``ckpt.pt`` (nets, optimizer, replay, counters, RNG states; written atomically with a SHA-256),
 ``shots.jsonl`` (every self-play shot, for the action plots) and the plots. Killed at any
 moment, ``--resume`` restarts from the last checkpoint: the games after it are replayed exactly
 (game g is a function of the seed, g and the weights), so no game is lost and no tuple is
@@ -321,6 +322,27 @@ class Run:
             for k, v in row.items():
                 if "/" in k:
                     self.tb.add_scalar(k, v, self.iteration)
+
+    def closing_row(self) -> None:
+        """After the learner process's final state (``train.async_updates``): one more row of
+        ``metrics.jsonl``, of the same iteration and marked ``"closing": true``, with the
+        steps and losses that state brought after the last iteration's row, so that the log
+        ends where the checkpoint and ``summary.json`` do. None if it brought no steps."""
+        losses = self.updates.take_losses() if self.updates is not None else []
+        last = self.history[-1]["updates"] if self.history else 0
+        if self.learner.steps == last:
+            return
+        row = {
+            "iteration": self.iteration,
+            "games": self.games,
+            "tuples": self.replay.total_added,
+            "updates": self.learner.steps,
+            "closing": True,
+        }
+        for k in losses[0] if losses else ():
+            row[f"losses/{k}"] = float(np.mean([x[k] for x in losses]))
+        self._append("metrics.jsonl", [row])
+        self.history.append(row)
 
     def _append(self, name: str, rows: list) -> None:
         """Append JSON rows to a log and flush them to disk (before the checkpoint counts

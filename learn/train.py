@@ -35,6 +35,7 @@ def train(
         loop(cfg, run.iteration, lambda: run.step(sp), progress, on_iteration, run)
         if run.updates is not None:
             run.updates.final()
+            run.closing_row()  # the steps that state brought, in metrics.jsonl too
             # The learner's last state is newer than any checkpoint on disk: finish writes it.
             run.saved = None
     finally:

@@ -53,6 +53,14 @@ def test_the_learner_process_steps_while_selfplay_plays_and_takes_its_weights(as
     # iteration once the replay holds warmup_tuples.
     warm = sum(1 for r in rows if r["tuples"] >= cfg.train.warmup_tuples)
     assert 0 < s["updates"] <= cfg.train.updates_per_iteration * warm
+    # The log ends where the summary does: the steps the learner's final state brought after
+    # the last iteration's row are in a closing row of that iteration, the last row.
+    assert rows[-1]["updates"] == s["updates"]
+    closing = [i for i, r in enumerate(rows) if r.get("closing")]
+    assert closing in ([], [len(rows) - 1])
+    if closing:
+        assert rows[-1]["iteration"] == rows[-2]["iteration"] == 40
+        assert rows[-1]["updates"] > rows[-2]["updates"]
 
 
 def test_the_last_checkpoint_holds_the_learners_final_state(async_run):
@@ -80,8 +88,12 @@ def test_an_async_run_resumes_from_its_checkpoint(async_run, tmp_path):
     assert s2["iterations"] == 46 and s2["games"] == s["games"] + 6 * 3
     assert s2["tuples"] > s["tuples"] and s2["updates"] >= s["updates"]
     rows = _rows(run)
-    assert [r["iteration"] for r in rows] == list(range(1, 47))
-    assert rows[40]["resumed_from"] == 40
+    # One row an iteration, and each run's closing row (if its learner's final state brought
+    # steps) after its last.
+    assert [r["iteration"] for r in rows if not r.get("closing")] == list(range(1, 47))
+    assert {r["iteration"] for r in rows if r.get("closing")} <= {40, 46}
+    assert next(r for r in rows if r["iteration"] == 41)["resumed_from"] == 40
+    assert rows[-1]["updates"] == s2["updates"]
 
 
 def test_a_killed_learner_process_is_one_clear_error(tmp_path):
