@@ -27,6 +27,7 @@ from __future__ import annotations
 
 import collections
 import os
+import socket
 
 from learn import config as C
 from learn.run import Run, finish, loop
@@ -54,12 +55,39 @@ def connect(address: str = "", num_cpus: int | None = None):
     os.environ.setdefault("RAY_AUTH_MODE", "disabled")  # a local instance; no token files
     try:
         if address:
+            _check_reachable(address)
             ray.init(address=address, **kw)
         else:
             ray.init(num_cpus=num_cpus, **kw)
     except ConnectionError as e:
         raise ConfigError(f"cannot reach the Ray cluster at {address!r}: {e}") from None
     return ray
+
+
+PROBE_TIMEOUT_S = 5.0  # s: how long the cluster's port may take to accept a connection
+
+
+def _check_reachable(address: str, timeout: float = PROBE_TIMEOUT_S) -> None:
+    """A ConfigError, in one line, unless ``address`` ("host:port" or "ray://host:port";
+    "auto" and "local" are Ray's to resolve) accepts a TCP connection: ``ray.init`` would
+    retry an unreachable one for minutes, printing only its own warnings."""
+    if address in ("auto", "local"):
+        return
+    where = address[len("ray://") :] if address.startswith("ray://") else address
+    host, colon, port = where.rpartition(":")
+    if not colon or not host or not port.isdigit() or not 0 < int(port) < 65536:
+        raise ConfigError(
+            f"--address {address!r}: give host:port, ray://host:port or auto (a cluster "
+            "started with 'ray start --head')"
+        )
+    try:
+        socket.create_connection((host.strip("[]"), int(port)), timeout=timeout).close()
+    except OSError as e:
+        why = "timed out" if isinstance(e, TimeoutError) else (e.strerror or str(e))
+        raise ConfigError(
+            f"cannot reach the Ray cluster at {address!r} ({why}): is it running "
+            "('ray start --head' prints its address)?"
+        ) from None
 
 
 def _dead_errors(ray):

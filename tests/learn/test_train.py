@@ -204,6 +204,39 @@ def test_the_ray_backend_without_ray_says_how_to_install_it(monkeypatch):
         ray_backend.connect()
 
 
+def test_an_unreachable_ray_address_is_one_line_at_once(tmp_path, capsys, monkeypatch):
+    """ray.init retried a closed address for minutes, printing only its own warnings: the
+    address is probed first, and a malformed one is refused before Ray is asked."""
+    import socket
+
+    pytest.importorskip("ray")
+    from learn import ray_backend
+    from ninepool_ti.cli import main
+
+    with socket.socket() as s:  # a port that was free a moment ago: nothing listens there
+        s.bind(("127.0.0.1", 0))
+        port = s.getsockname()[1]
+    monkeypatch.setattr("ray.init", lambda *a, **kw: pytest.fail("ray.init was called"))
+    monkeypatch.setattr("ray.is_initialized", lambda: False)
+    for address, says in [
+        (f"127.0.0.1:{port}", f"cannot reach the Ray cluster at '127.0.0.1:{port}'"),
+        (f"ray://127.0.0.1:{port}", "cannot reach the Ray cluster at 'ray://127.0.0.1"),
+        ("nohost", "give host:port, ray://host:port or auto"),
+        ("host:0", "give host:port"),
+        ("host:http", "give host:port"),
+    ]:
+        argv = ["--backend", "ray", "--address", address, "--run-dir", str(tmp_path / "r")]
+        assert main(["train", "--config", str(SMOKE), *argv]) == 2
+        err = capsys.readouterr().err
+        assert says in err and len(err.strip().splitlines()) == 1, err
+        assert not (tmp_path / "r").exists()
+    with socket.socket() as s:  # something listens: the probe lets Ray try
+        s.bind(("127.0.0.1", 0))
+        s.listen()
+        ray_backend._check_reachable(f"127.0.0.1:{s.getsockname()[1]}")
+    ray_backend._check_reachable("auto")  # Ray's to resolve
+
+
 def test_the_rl_agent_adds_sweep_macros_when_its_config_says_so():
     from learn.agent import RLAgent
     from learn.nets import build_net
