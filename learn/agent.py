@@ -17,7 +17,7 @@ from learn.learner import read_checkpoint
 from learn.net_evaluator import NetEvaluator
 from learn.nets import build_net, check_device
 from ninepool_ti import ConfigError
-from ninepool_ti.agents import MCTSAgent, PlannerAgent, for_noise
+from ninepool_ti.agents import MCTSAgent, PlannerAgent, for_noise, halving_for
 from ninepool_ti.physics import is_noisy
 from search import SearchConfig
 
@@ -56,8 +56,9 @@ class RLAgent(PlannerAgent):
     differ only in their Q and pi; ``"checkpoint"`` the ones it was trained with (a smaller
     search in ``cpu.yaml``). Given ``net`` and ``search`` (self-play, the training run's own
     evaluation) the player searches with ``search``. ``batch_size``, ``max_steps``,
-    ``max_trials`` (-1: no cap), ``max_macros``, ``robust`` and ``robust_halving`` (when not 0)
-    then replace single settings: ``rl:budget=checkpoint,max_steps=200``. ``explore`` scales
+    ``max_trials`` (-1: no cap), ``max_macros`` and ``robust`` (when not 0) and
+    ``robust_halving`` (when given; 0 turns it off) then replace single settings:
+    ``rl:budget=checkpoint,max_steps=200``. ``explore`` scales
     the trials' exploration around pi(s, A) (1: the paper's scales; below 1 the search stays
     nearer the learned micro; by default ``NOISY_EXPLORE`` under noise, 1 without, as for ``mcts``).
     ``value``: the value of the positions a trial leaves (``ninepool_ti.game.value``):
@@ -84,7 +85,7 @@ class RLAgent(PlannerAgent):
         batch_size: int = 0,
         max_steps: int = 0,
         robust: int = 0,
-        robust_halving: int = 0,
+        robust_halving: int | None = None,
         max_trials: int = 0,
         budget: str = "",
         explore: float | None = None,
@@ -96,11 +97,13 @@ class RLAgent(PlannerAgent):
             raise ConfigError(
                 f"agent 'rl' option 'budget' must be 'mcts' or 'checkpoint', not {budget!r}"
             )
+        # None: the budget's (mcts's halves under noise); a number (0: none) replaces it.
+        halving = None if robust_halving is None else halving_for("rl", robust_halving, noise)
         for key, count in (
             ("batch_size", batch_size),
             ("max_steps", max_steps),
             ("robust", robust),
-            ("robust_halving", robust_halving),
+            ("robust_halving", halving or 0),
             ("max_macros", max_macros),
         ):
             if count < 0:
@@ -130,9 +133,10 @@ class RLAgent(PlannerAgent):
             "batch_size": batch_size,
             "max_steps": max_steps,
             "robust": robust,
-            "robust_halving": robust_halving,
         }
         search = dataclasses.replace(search, **{k: v for k, v in change.items() if v})
+        if halving is not None:
+            search = dataclasses.replace(search, robust_halving=halving)
         if max_trials:
             search = dataclasses.replace(search, max_trials=None if max_trials < 0 else max_trials)
         super().__init__(

@@ -8,7 +8,13 @@ entry-point group.
 
 from ninepool_ti.agents import greedy, planner, random  # noqa: F401  (they register themselves)
 from ninepool_ti.agents.base import Agent, Choice
-from ninepool_ti.agents.planner import MCTSAgent, PlannerAgent, for_noise
+from ninepool_ti.agents.planner import (
+    NOISY_HALVING,
+    MCTSAgent,
+    PlannerAgent,
+    for_noise,
+    halving_for,
+)
 from ninepool_ti.agents.registry import (
     get_agent,
     make_agent,
@@ -23,6 +29,8 @@ __all__ = [
     "PlannerAgent",
     "MCTSAgent",
     "for_noise",
+    "halving_for",
+    "NOISY_HALVING",
     "register",
     "get_agent",
     "make_agent",

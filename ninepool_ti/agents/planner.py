@@ -25,6 +25,26 @@ from search import Decision, SearchConfig, plan_steps, run_steps
 #: 8 best root children over all macros (and each tried macro's best), 32 noisy replays each.
 NOISY_ROBUST = dict(robust=32, robust_candidates=8, robust_across_macros=True)
 
+#: Rounds of successive halving of those replays (``SearchConfig.robust_halving``) that mcts,
+#: and rl with its budget, use under noise unless told: each round keeps the better half of
+#: the candidates and doubles their replays. On fresh games under fastfiz noise it lifted mcts
+#: from 19.2% to 21.7% (1,000 games, p = 0.043) and rl from 25.4% to 27.5% (2,000 games, p =
+#: 0.017), at about twice the time a decision (docs/learning.md).
+NOISY_HALVING = 3
+
+
+def halving_for(agent: str, value, noise) -> int:
+    """The rounds of halving of agent ``agent``'s option ``robust_halving``: as given (a whole
+    number, 0 for none), or None: ``NOISY_HALVING`` under noise, 0 without."""
+    if value is None:
+        return NOISY_HALVING if is_noisy(noise) else 0
+    if isinstance(value, bool) or not isinstance(value, int):
+        raise ConfigError(
+            f"agent {agent!r} option 'robust_halving' must be an integer, not {value!r}"
+        )
+    return value
+
+
 #: The trials' exploration scale (``explore``: the spread around pi(s, A) is ``MICRO_SIGMA``
 #: times this) a planner uses under execution noise when none is given; 1 without noise. Under
 #: fastfiz noise on 400 tuning games (seed 3001), mcts ran out 13.0% at 1, 17.5% at 1.5, 20.5%
@@ -144,7 +164,7 @@ class MCTSAgent(PlannerAgent):
         max_steps: int = 200,
         robust: int = 0,
         robust_candidates: int = 8,
-        robust_halving: int = 0,
+        robust_halving: int | None = None,
         noisy_trials: bool = False,
         sigma_deg: float | None = None,
         max_macros: int = 8,
@@ -168,7 +188,7 @@ class MCTSAgent(PlannerAgent):
             robust=robust or (NOISY_ROBUST["robust"] if noisy else 0),
             robust_candidates=robust_candidates,
             robust_across_macros=noisy,
-            robust_halving=robust_halving,
+            robust_halving=halving_for("mcts", robust_halving, noise),
             # A sweep macro's policy is an exact shot found by simulation: try it as is.
             mean_first=sweep,
         )

@@ -159,6 +159,33 @@ def test_planners_explore_wider_under_noise_unless_told():
         from_dict({"selfplay": {"explore": -1}}, "test")
 
 
+def test_planners_halve_their_replays_under_noise_unless_told():
+    """mcts (and rl, searching with mcts's budget) spend the noisy replays in
+    ``NOISY_HALVING`` rounds of successive halving under noise, none without; an explicit
+    ``robust_halving`` wins, 0 included; self-play keeps its config's; a non-integer is one
+    line."""
+    from learn.agent import RLAgent
+    from learn.config import from_dict
+    from learn.nets import SMALL, build_net
+    from ninepool_ti.agents import NOISY_HALVING
+
+    assert NOISY_HALVING > 0
+    for spec in ("mcts", "rl"):
+        assert make_agent(spec, noise="fastfiz").config.robust_halving == NOISY_HALVING
+        assert make_agent(spec, noise="none").config.robust_halving == 0
+        assert make_agent(f"{spec}:robust_halving=0", noise="fastfiz").config.robust_halving == 0
+        assert make_agent(f"{spec}:robust_halving=2", noise="fastfiz").config.robust_halving == 2
+        with pytest.raises(ConfigError, match="'robust_halving' must be an integer, not 2.5"):
+            make_agent(f"{spec}:robust_halving=2.5", noise="fastfiz")
+    # The budget it was trained with: that config's halving (cpu.yaml's, none).
+    assert make_agent("rl:budget=checkpoint", noise="fastfiz").config.robust_halving == 0
+    net = build_net(SMALL, q_residual=True, policy_residual=True)
+    for halving in (0, 2):
+        cfg = from_dict({"search": {"robust_halving": halving}, "selfplay": {"noise": "fastfiz"}})
+        agent = RLAgent.from_config(net, cfg, noise="fastfiz")
+        assert agent.config.robust_halving == halving
+
+
 def test_a_value_file_of_the_wrong_size_is_named(tmp_path):
     import json
 

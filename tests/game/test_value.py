@@ -250,7 +250,9 @@ def test_a_bad_value_option_is_one_line():
 
 def test_fit_value_writes_a_model_that_eval_searches_with(tmp_path, capsys):
     out = tmp_path / "models" / "v.json"
-    args = ["fit-value", "--agent", "mcts:max_steps=40", "--games", "16", "--seed", "3"]
+    # (Without halving: these 16 short searches then run out in some games, not in none.)
+    args = ["fit-value", "--agent", "mcts:max_steps=40,robust_halving=0", "--games", "16"]
+    args += ["--seed", "3"]
     assert main([*args, "--out", str(out), "--quiet"]) == 0
     line = capsys.readouterr().out
     assert "positions" in line and str(out) in line
@@ -258,7 +260,7 @@ def test_fit_value_writes_a_model_that_eval_searches_with(tmp_path, capsys):
     p = v.provenance
     assert (p["games"], p["seed"], p["noise"]) == (16, 3, "fastfiz")
     assert p["positions"] >= 16 and 0 < p["positions_that_ran_out"] < 1
-    spec = f"mcts:max_steps=40,value={out}"
+    spec = f"mcts:max_steps=40,robust_halving=0,value={out}"
     js = tmp_path / "e.json"
     assert main(["eval", "--agent", spec, "--games", "2", "--quiet", "--json", str(js)]) == 0
     assert json.loads(js.read_text())["games"] == 2
