@@ -423,7 +423,8 @@ def add_eval(sub) -> None:
         "--seed",
         type=_seed,
         default=0,
-        help="seed in [0, 2^64): the same seed replays the same games (0)",
+        help="seed in [0, 2^64): the same seed replays the same games (rl's on the same kind "
+        "of CPU: README) (0)",
     )
     e.add_argument(
         "--noise",

@@ -3,6 +3,9 @@ checkpoint does, refuses damage, and is what ``--agent rl`` loads by default."""
 
 import json
 import os
+import platform
+import subprocess
+import sys
 from pathlib import Path
 
 import numpy as np
@@ -74,6 +77,41 @@ def test_a_damaged_or_foreign_weights_file_is_refused_in_one_line(ckpt, tmp_path
     assert not (tmp_path / "x.pt").exists()
 
 
+# Plays games of a spec in a fresh process whose oneDNN is held to AVX2: rl's float32
+# convolutions round differently with AVX-512, and a game's search follows the rounding (the
+# evaluation record was made on AVX2 machines; docs/learning.md, "Replaying the record").
+_REPLAY = """
+import json, sys
+from ninepool_ti.agents import make_agent
+from ninepool_ti.game import play_run
+spec, seed, noise, games = json.loads(sys.argv[1])
+agent = make_agent(spec, noise=noise)
+runs = [play_run(agent, g, seed, noise) for g in games]
+print(json.dumps([[bool(r.run_out), int(r.pocketed)] for r in runs]))
+"""
+
+
+def _replay(spec, ev, games):
+    if platform.machine().lower() not in ("x86_64", "amd64"):
+        pytest.skip("the evaluation record replays on x86-64 CPUs (oneDNN held to AVX2)")
+    env = {**os.environ, "ONEDNN_MAX_CPU_ISA": "AVX2"}
+    arg = json.dumps([spec, ev["seed"], ev["noise"], list(games)])
+    out = subprocess.run(
+        [sys.executable, "-c", _REPLAY, arg], env=env, capture_output=True, text=True, timeout=900
+    )
+    assert out.returncode == 0, out.stderr[-2000:]
+    return [tuple(x) for x in json.loads(out.stdout.strip().splitlines()[-1])]
+
+
+def _outcome(row, g):
+    return (row["run_out"][g], row["pocketed"][g])
+
+
+def _differing(a, b):
+    """The games two rows of the record played otherwise (run-out or balls pocketed)."""
+    return [g for g in range(len(a["run_out"])) if _outcome(a, g) != _outcome(b, g)]
+
+
 def test_rl_without_a_checkpoint_plays_the_shipped_weights():
     assert os.path.getsize(weights.DEFAULT) < 8e6  # a few MB
     payload = weights.read(weights.DEFAULT)
@@ -93,12 +131,11 @@ def test_rl_without_a_checkpoint_plays_the_shipped_weights():
     assert agent.config.robust > 0 and agent.value is not None  # the shipped run-out value
     r = play_run(agent, 0, 3, "fastfiz")
     assert r.shots >= 1
-    # The record is of the default player: it replays its first games of the evaluation
-    # (games 1-3 went otherwise without the value).
+    # The record is of the default player: it replays its first games of the evaluation and
+    # the first two that went otherwise without halving (and so without the value).
     ev, want = side["evaluation"], rows["rl (shipped)"]
-    for g in range(4):
-        r = play_run(agent, g, ev["seed"], ev["noise"])
-        assert (r.run_out, r.pocketed) == (want["run_out"][g], want["pocketed"][g]), g
+    games = [0, 1, *_differing(want, rows["rl (shipped), no halving"])[:2]]
+    assert _replay("rl", ev, games) == [_outcome(want, g) for g in games]
 
 
 def test_the_untrained_baseline_is_the_shipped_net_freshly_initialised_and_replays_its_row(
@@ -118,12 +155,12 @@ def test_the_untrained_baseline_is_the_shipped_net_freshly_initialised_and_repla
     assert len(differ) > len(shipped["net"]) // 2  # a new initialisation, not a copy
     side = json.loads(Path(weights.DEFAULT).with_suffix(".json").read_text())
     ev = side["evaluation"]
-    want = {row["agent"]: row for row in ev["agents"]}["rl (untrained)"]
+    rows = {row["agent"]: row for row in ev["agents"]}
+    want = rows["rl (untrained)"]
     agent = make_agent(f"rl:checkpoint={out}", noise=ev["noise"])
     assert agent.value is not None  # loaded from a file under noise: the run-out value
-    for g in range(3):
-        r = play_run(agent, g, ev["seed"], ev["noise"])
-        assert (r.run_out, r.pocketed) == (want["run_out"][g], want["pocketed"][g]), g
+    games = [0, 1, *_differing(want, rows["rl (shipped)"])[:1]]
+    assert _replay(f"rl:checkpoint={out}", ev, games) == [_outcome(want, g) for g in games]
     with pytest.raises(SystemExit):
         weights.main([weights.DEFAULT, str(out), "--untrained", "x"])
     assert weights.main([weights.DEFAULT, str(tmp_path / "n.pt"), "--untrained", "-1"]) == 2
