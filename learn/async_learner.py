@@ -233,7 +233,9 @@ class AsyncUpdates:
         once it has taken in every tuple sent before it."""
         try:
             self.refresh(wait=True)
+            brought = self.losses  # each refresh replaces them: keep both snapshots' steps
             self.refresh(wait=True, ask_next=False)
+            self.losses = brought + self.losses
         finally:
             self.close()
 

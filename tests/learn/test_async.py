@@ -96,6 +96,25 @@ def test_an_async_run_resumes_from_its_checkpoint(async_run, tmp_path):
     assert rows[-1]["updates"] == s2["updates"]
 
 
+def test_the_final_state_keeps_the_losses_of_both_snapshots_it_applies(monkeypatch):
+    """``final`` applies two snapshots (the one asked for, then the last); the closing row
+    averages the losses of every step they brought, not the second's alone."""
+    from learn.async_learner import AsyncUpdates
+
+    up = object.__new__(AsyncUpdates)  # no process: refresh and close stand in
+    snaps = iter([[{"loss_total": 1.0}], [{"loss_total": 3.0}, {"loss_total": 5.0}]])
+
+    def refresh(wait=False, ask_next=True, timeout=0.0):
+        up.losses = next(snaps)
+        return True
+
+    monkeypatch.setattr(up, "refresh", refresh)
+    monkeypatch.setattr(up, "close", lambda: None)
+    up.losses = []
+    up.final()
+    assert [x["loss_total"] for x in up.take_losses()] == [1.0, 3.0, 5.0]
+
+
 def test_a_killed_learner_process_is_one_clear_error(tmp_path):
     cfg = _cfg("train.iterations=400")
     killed = []
