@@ -55,7 +55,9 @@ def main():
         "rl (untrained)": RLAgent.from_config(fresh, cfg, noise=noise),
     }
     if not args.skip_mcts:
-        players["mcts"] = get_agent("mcts", **({"noise": noise} if noise != "none" else {}))
+        # rl's halving of its noisy replays is the config's: mcts gets the same.
+        kw = {"noise": noise, "robust_halving": cfg.search.robust_halving}
+        players["mcts"] = get_agent("mcts", **(kw if noise != "none" else {}))
     rows = []
     for name, agent in players.items():
         r = evaluate(

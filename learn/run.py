@@ -487,6 +487,9 @@ def _eval(run: Run, games: int, tag: str) -> dict:
     shown = [res]
     if cfg.train.compare_mcts:
         kw = {"noise": noise} if is_noisy(noise) else {}
+        # The same halving of the noisy replays as rl's search here (the config's), so
+        # that the two differ in what rl learned and its budget, not in how replays are spent.
+        kw["robust_halving"] = cfg.search.robust_halving
         base = evaluate(
             get_agent("mcts", **kw),
             games=games,

@@ -293,6 +293,32 @@ def test_a_run_with_no_evaluation_games_writes_no_evaluation(tmp_path, capsys):
     assert "held-out run-out" in capsys.readouterr().out and (d / "eval_final.png").exists()
 
 
+@pytest.mark.parametrize("halving", [0, 2])
+def test_the_runs_mcts_baseline_halves_its_replays_as_the_runs_search_does(
+    tmp_path, monkeypatch, halving
+):
+    """train.compare_mcts: mcts on the same games, with the config's robust_halving (mcts's
+    own default under noise would halve where cpu.yaml's rl does not)."""
+    import learn.run
+
+    made = []
+    real = learn.run.get_agent
+
+    def recording(name, **kw):
+        made.append((name, kw))
+        return real(name, **kw)
+
+    monkeypatch.setattr(learn.run, "get_agent", recording)
+    cfg = _cfg()
+    cfg.train.iterations, cfg.train.eval_games, cfg.train.compare_mcts = 1, 1, True
+    cfg.selfplay.games_per_iteration, cfg.selfplay.noise = 1, "fastfiz"
+    cfg.search = dataclasses.replace(cfg.search, robust_halving=halving)
+    s = train(cfg, str(tmp_path / "r"), progress=False, final_eval=True)
+    assert made == [("mcts", {"noise": "fastfiz", "robust_halving": halving})]
+    assert "mcts" in json.loads((tmp_path / "r" / "eval_final.json").read_text())
+    assert s["eval"]["games"] == 1
+
+
 def test_the_progress_bar_keeps_the_latest_loss_through_rows_without_one(capsys):
     """With train.async_updates an iteration whose steps have not come back has no loss: the
     bar keeps showing the latest one instead of nan."""
