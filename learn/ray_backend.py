@@ -77,8 +77,8 @@ def _check_reachable(address: str, timeout: float = PROBE_TIMEOUT_S) -> None:
     host, colon, port = where.rpartition(":")
     if not colon or not host or not port.isdigit() or not 0 < int(port) < 65536:
         raise ConfigError(
-            f"--address {address!r}: give host:port, ray://host:port or auto (a cluster "
-            "started with 'ray start --head')"
+            f"--address (train.address) {address!r}: give host:port, ray://host:port or auto "
+            "(a cluster started with 'ray start --head')"
         )
     try:
         socket.create_connection((host.strip("[]"), int(port)), timeout=timeout).close()

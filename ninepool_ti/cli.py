@@ -96,7 +96,9 @@ def _checked(batch, table, path):
 
 def cmd_simulate(args) -> int:
     if args.trace_step is not None and not args.trace:
-        raise InputError("samples the paths of --trace; add --trace", field="--trace-step")
+        raise InputError(
+            "applies only with --trace: add --trace, or drop --trace-step", field="--trace-step"
+        )
     check_output(args.output, "--output", (".json",))
     batch = load_shots(args.input, args.table)
     table = make_table(batch.table)
@@ -173,16 +175,16 @@ def cmd_eval(args) -> int:
 
 
 def cmd_play(args) -> int:
-    if args.fps is not None and args.fps > FPS_MAX:
-        raise InputError(f"must be at most {FPS_MAX}, not {args.fps}", field="--fps")
-    check_output(args.output, "--output", (".gif", ".mp4") + HTML_SUFFIXES)
     page = os.path.splitext(args.output)[1].lower() in HTML_SUFFIXES  # one file, no PNG
     for flag, given in (("--fps", args.fps), ("--mode", args.mode)):
         if page and given is not None:  # the page plays in real time, scrubbed by the user
             raise InputError(
-                f"sets the frames of a GIF or MP4; a replay page ({args.output}) has none",
+                f"applies to a GIF or MP4 only, not to a replay page ({args.output}): drop it",
                 field=flag,
             )
+    if args.fps is not None and args.fps > FPS_MAX:
+        raise InputError(f"must be at most {FPS_MAX}, not {args.fps}", field="--fps")
+    check_output(args.output, "--output", (".gif", ".mp4") + HTML_SUFFIXES)
     png = os.path.splitext(args.output)[0] + ".png"
     if not page:
         check_output(png, "--output", (".png",))

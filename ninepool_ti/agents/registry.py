@@ -46,7 +46,7 @@ def parse_spec(spec: str):
     """``"name"`` or ``"name:key=value,key=value"`` -> ``(name, kwargs)``; values are read as
     JSON where they parse (``true``, ``8``, ``0.3``), else kept as strings (``fastfiz``)."""
     name, colon, rest = str(spec).partition(":")
-    if colon and not rest.strip(", "):
+    if colon and name and not rest.strip(", "):
         raise ConfigError(f"agent {spec!r}: no options after ':' (give {name}:key=value or {name})")
     kw = {}
     for item in filter(None, rest.split(",")):
