@@ -29,7 +29,7 @@ NOISY_ROBUST = dict(robust=32, robust_candidates=8, robust_across_macros=True)
 #: and rl with its budget, use under noise unless told: each round keeps the better half of
 #: the candidates and doubles their replays. On fresh games under fastfiz noise it lifted mcts
 #: from 19.2% to 21.7% (1,000 games, p = 0.043) and rl from 25.4% to 27.5% (2,000 games, p =
-#: 0.017), at about twice the time a decision (docs/learning.md).
+#: 0.017), for 1.6-2x the time a decision (docs/learning.md).
 NOISY_HALVING = 3
 
 

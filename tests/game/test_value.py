@@ -250,7 +250,8 @@ def test_a_bad_value_option_is_one_line():
 
 def test_fit_value_writes_a_model_that_eval_searches_with(tmp_path, capsys):
     out = tmp_path / "models" / "v.json"
-    # (Without halving: these 16 short searches then run out in some games, not in none.)
+    # Without halving, as these 16 games were chosen: they include run-outs, which the fit
+    # needs (another player's 16 games of this seed might not).
     args = ["fit-value", "--agent", "mcts:max_steps=40,robust_halving=0", "--games", "16"]
     args += ["--seed", "3"]
     assert main([*args, "--out", str(out), "--quiet"]) == 0

@@ -132,7 +132,7 @@ def test_rl_without_a_checkpoint_plays_the_shipped_weights():
     r = play_run(agent, 0, 3, "fastfiz")
     assert r.shots >= 1
     # The record is of the default player: it replays its first games of the evaluation and
-    # the first two that went otherwise without halving (and so without the value).
+    # the first two that the same player without halving played otherwise.
     ev, want = side["evaluation"], rows["rl (shipped)"]
     games = [0, 1, *_differing(want, rows["rl (shipped), no halving"])[:2]]
     assert _replay("rl", ev, games) == [_outcome(want, g) for g in games]
