@@ -343,6 +343,10 @@ class Run:
             row[f"losses/{k}"] = float(np.mean([x[k] for x in losses]))
         self._append("metrics.jsonl", [row])
         self.history.append(row)
+        if self.tb is not None:
+            for k, v in row.items():
+                if k.startswith("losses/"):
+                    self.tb.add_scalar(k, v, self.iteration)
 
     def _append(self, name: str, rows: list) -> None:
         """Append JSON rows to a log and flush them to disk (before the checkpoint counts

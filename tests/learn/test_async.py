@@ -115,6 +115,31 @@ def test_the_final_state_keeps_the_losses_of_both_snapshots_it_applies(monkeypat
     assert [x["loss_total"] for x in up.take_losses()] == [1.0, 3.0, 5.0]
 
 
+def test_the_closing_row_goes_to_the_log_and_tensorboard_only_when_steps_came(tmp_path):
+    from learn.run import Run
+
+    run = Run(C.load(SMOKE), str(tmp_path / "r"))
+
+    class Taken:
+        losses = [{"loss_total": 2.0}, {"loss_total": 4.0}]
+
+        def take_losses(self):
+            out, self.losses = self.losses, []
+            return out
+
+    scalars = []
+    run.tb = type("TB", (), {"add_scalar": lambda self, *a: scalars.append(a)})()
+    run.updates, run.history = Taken(), [{"iteration": 0, "updates": 0}]
+    run.closing_row()  # no step since the last row: nothing
+    assert _rows(tmp_path / "r") == [] and not scalars
+    run.updates.losses = [{"loss_total": 2.0}, {"loss_total": 4.0}]
+    run.learner.steps = 2
+    run.closing_row()
+    (row,) = _rows(tmp_path / "r")
+    assert row["closing"] and row["updates"] == 2 and row["losses/loss_total"] == 3.0
+    assert scalars == [("losses/loss_total", 3.0, run.iteration)]
+
+
 def test_a_killed_learner_process_is_one_clear_error(tmp_path):
     cfg = _cfg("train.iterations=400")
     killed = []
