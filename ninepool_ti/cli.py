@@ -20,6 +20,7 @@ import numpy as np
 
 from ninepool_ti import __version__
 from ninepool_ti.agents import make_agent
+from ninepool_ti.agents.registry import parse_spec, takes
 from ninepool_ti.errors import InputError, NinepoolError, names
 from ninepool_ti.game import evaluate, macros, play_run, value
 from ninepool_ti.game.features import feature_sheet
@@ -100,6 +101,11 @@ def cmd_simulate(args) -> int:
             "applies only with --trace: add --trace, or drop --trace-step", field="--trace-step"
         )
     check_output(args.output, "--output", (".json",))
+    if os.path.exists(args.output) and os.path.exists(args.input):
+        if os.path.samefile(args.input, args.output):
+            raise InputError(
+                f"is the --input file {args.input}: write the results elsewhere", field="--output"
+            )
     batch = load_shots(args.input, args.table)
     table = make_table(batch.table)
     _checked(batch, table, args.input)
@@ -135,6 +141,12 @@ def _make_agent(args):
     """The agent of ``--agent`` (a name or ``name:key=value,...``), with ``--noise`` for the
     planners and ``--checkpoint`` for rl unless the spec sets them."""
     kw = {"checkpoint": args.checkpoint} if args.checkpoint else {}
+    name = parse_spec(args.agent)[0]
+    if args.checkpoint and not takes(name, "checkpoint"):
+        raise InputError(
+            f"applies to --agent rl only (agent {name!r} plays without weights)",
+            field="--checkpoint",
+        )
     return make_agent(args.agent, noise=args.noise, **kw)
 
 
@@ -300,7 +312,7 @@ def cmd_fit_value(args) -> int:
         bar.close()
     if len(y) == 0 or y.min() == y.max():  # all lost, or all run out: nothing to fit
         raise InputError(
-            f"all {len(y)} positions of the {args.games} games had one outcome: "
+            f"all {len(y)} positions of the {args.games} game(s) had one outcome: "
             "play more games (--games) to fit a value"
         )
     run_out = float(np.mean([r.run_out for r in results]))

@@ -13,7 +13,7 @@ import dataclasses
 import numpy as np
 
 from ninepool_ti.agents.base import Agent, Choice
-from ninepool_ti.agents.registry import register
+from ninepool_ti.agents.registry import register, shown
 from ninepool_ti.errors import ConfigError
 from ninepool_ti.game.heuristics import HeuristicEvaluator
 from ninepool_ti.game.search_game import NineBall, micros_to_actions
@@ -40,7 +40,7 @@ def halving_for(agent: str, value, noise) -> int:
         return NOISY_HALVING if is_noisy(noise) else 0
     if isinstance(value, bool) or not isinstance(value, int):
         raise ConfigError(
-            f"agent {agent!r} option 'robust_halving' must be an integer, not {value!r}"
+            f"agent {agent!r} option 'robust_halving' must be an integer, not {shown(value)}"
         )
     return value
 

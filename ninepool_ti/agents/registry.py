@@ -53,6 +53,8 @@ def parse_spec(spec: str):
         key, eq, value = item.partition("=")
         if not eq or not key:
             raise ConfigError(f"agent option {item!r} in {spec!r} must be key=value")
+        if key in kw:
+            raise ConfigError(f"agent option {key!r} is given twice in {spec!r}")
         try:
             kw[key] = json.loads(value)
         except json.JSONDecodeError:
@@ -113,7 +115,23 @@ def _check_option(agent: str, key: str, value, default) -> None:
     else:
         return  # None or a string default: the agent checks the value itself
     if not ok:
-        raise ConfigError(f"agent {agent!r} option {key!r} must be {want}, not {value!r}")
+        raise ConfigError(f"agent {agent!r} option {key!r} must be {want}, not {shown(value)}")
+
+
+def shown(value) -> str:
+    """An option's value as the user wrote it in a spec: true, false and null as JSON has
+    them (repr's True would not parse back), anything else as repr."""
+    return json.dumps(value) if isinstance(value, bool) or value is None else repr(value)
+
+
+def takes(name: str, option: str) -> bool:
+    """Whether the agent registered as ``name`` takes ``option`` (True for an unknown name,
+    left to ``make_agent`` to refuse, and for an agent that takes any keyword)."""
+    cls = _lookup(name)
+    if cls is None or cls.__init__ is object.__init__:
+        return cls is None
+    sig = inspect.signature(cls.__init__).parameters
+    return option in sig or any(p.kind is p.VAR_KEYWORD for p in sig.values())
 
 
 def names() -> list:

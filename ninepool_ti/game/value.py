@@ -156,14 +156,24 @@ def fit(X, y, l2: float = 1e-3, iterations: int = 50) -> np.ndarray:
     return w
 
 
+# A logistic weight beyond this is no fit's: exp overflows on ordinary features long before.
+WEIGHT_MAX = 1e6
+
+
 class RunOutValue:
     """V(s) = sigmoid(w . position_features(s)); ``provenance`` says where ``w`` came from."""
 
     def __init__(self, weights, provenance: dict | None = None):
         self.weights = np.asarray(weights, float)
         if self.weights.shape != (len(FEATURES),):
+            got = len(self.weights) if self.weights.ndim == 1 else f"shape {self.weights.shape}"
+            raise ConfigError(f"a run-out value needs {len(FEATURES)} weights, got {got}")
+        bad = np.flatnonzero(~(np.abs(self.weights) <= WEIGHT_MAX))  # NaN fails too
+        if len(bad):
             raise ConfigError(
-                f"a run-out value needs {len(FEATURES)} weights, got {self.weights.shape}"
+                f"weight {bad[0]} ({FEATURES[bad[0]]}) is {self.weights[bad[0]]:g}: a run-out "
+                f"value's weights are finite, within +-{WEIGHT_MAX:g} (refit with ninepool "
+                "fit-value)"
             )
         self.provenance = dict(provenance or {})
 
@@ -205,8 +215,13 @@ class RunOutValue:
             raise ConfigError(
                 f"{path} is not a run-out value of these features (fit one with ninepool fit-value)"
             )
+        w = record.get("weights")
+        if not isinstance(w, list) or not all(
+            isinstance(x, (int, float)) and not isinstance(x, bool) for x in w
+        ):
+            raise ConfigError(f"{path}: 'weights' must be a list of {len(FEATURES)} numbers")
         try:
-            return cls(record.get("weights"), record.get("provenance"))
+            return cls(w, record.get("provenance"))
         except (ConfigError, TypeError, ValueError) as e:
             raise ConfigError(f"{path}: {e}") from None
 

@@ -1,6 +1,8 @@
 """Agent specs ``name:key=value,...`` (ninepool_ti.agents.parse_spec / make_agent) and the CLI
 that takes them."""
 
+import os
+
 import pytest
 
 from ninepool_ti.agents import make_agent, parse_spec
@@ -17,6 +19,8 @@ def test_specs_parse_json_values_and_keep_strings():
     )
     with pytest.raises(ConfigError, match="key=value"):
         parse_spec("greedy:sweep")
+    with pytest.raises(ConfigError, match="'sweep' is given twice"):
+        parse_spec("greedy:sweep=true,sweep=false")
     for spec in ("mcts:", "mcts:,", "mcts: "):  # a colon with nothing after it: a cut spec
         with pytest.raises(ConfigError, match="no options after ':'"):
             parse_spec(spec)
@@ -40,6 +44,8 @@ def test_make_agent_applies_options_and_defaults():
         make_agent("mcts:sweep=flase")
     with pytest.raises(ConfigError, match="'top' must be an integer"):
         make_agent("greedy:top=2.5")
+    with pytest.raises(ConfigError, match="'top' must be an integer, not false$"):
+        make_agent("greedy:top=false")
     assert make_agent("mcts:sigma_deg=1").evaluator.sigma_deg == 1  # an int is a number
 
 
@@ -177,6 +183,8 @@ def test_planners_halve_their_replays_under_noise_unless_told():
         assert make_agent(f"{spec}:robust_halving=2", noise="fastfiz").config.robust_halving == 2
         with pytest.raises(ConfigError, match="'robust_halving' must be an integer, not 2.5"):
             make_agent(f"{spec}:robust_halving=2.5", noise="fastfiz")
+        with pytest.raises(ConfigError, match="'robust_halving' must be an integer, not true$"):
+            make_agent(f"{spec}:robust_halving=true", noise="fastfiz")
     # The budget it was trained with: that config's halving (cpu.yaml's, none).
     assert make_agent("rl:budget=checkpoint", noise="fastfiz").config.robust_halving == 0
     net = build_net(SMALL, q_residual=True, policy_residual=True)
@@ -195,8 +203,49 @@ def test_a_value_file_of_the_wrong_size_is_named(tmp_path):
     doc["weights"] = doc["weights"][:3]
     bad = tmp_path / "vbad.json"
     bad.write_text(json.dumps(doc))
-    with pytest.raises(ConfigError, match=r"vbad\.json: a run-out value needs 20 weights"):
+    with pytest.raises(ConfigError, match=r"vbad\.json: a run-out value needs 20 weights, got 3"):
         make_agent(f"mcts:value={bad}", noise="fastfiz")
+
+
+@pytest.mark.parametrize(
+    "weight, says",
+    [
+        ("NaN", "weight 4 (.*) is nan: a run-out value's weights are finite"),
+        ("1e308", "weight 4 (.*) is 1e.308"),
+        ("-Infinity", "is -inf"),
+        ("true", "'weights' must be a list of 20 numbers"),
+        ('"0.5"', "'weights' must be a list of 20 numbers"),
+    ],
+)
+def test_a_value_file_with_a_weight_no_fit_makes_is_one_line(tmp_path, capsys, weight, says):
+    """NaN or huge weights (valid JSON to Python) made the search's Q non-finite: a 40-line
+    traceback at the first decision, exit status 1."""
+    import json
+
+    from ninepool_ti.game.value import DEFAULT
+
+    doc = json.loads(open(DEFAULT).read())
+    doc["weights"][4] = "@"
+    bad = tmp_path / "v.json"
+    bad.write_text(json.dumps(doc).replace('"@"', weight))
+    with pytest.raises(ConfigError, match=says):
+        make_agent(f"mcts:value={bad}", noise="fastfiz")
+    assert main(["eval", "--agent", f"mcts:value={bad}", "--games", "1", "--quiet"]) == 2
+    err = capsys.readouterr().err
+    assert "v.json" in err and "Traceback" not in err and len(err.strip().splitlines()) == 1
+
+
+@pytest.mark.parametrize("command", ["eval", "play", "fit-value"])
+def test_a_checkpoint_for_an_agent_without_weights_names_the_option(tmp_path, capsys, command):
+    """It said "agent 'random' has no option 'checkpoint'", an option the user never gave."""
+    out = {"eval": [], "play": ["--output", str(tmp_path / "g.gif")]}.get(
+        command, ["--out", str(tmp_path / "v.json")]
+    )
+    argv = [command, "--agent", "greedy:top=2", "--checkpoint", "x.pt", *out]
+    assert main(argv) == 2
+    err = capsys.readouterr().err.strip()
+    assert "option '--checkpoint': applies to --agent rl only (agent 'greedy'" in err
+    assert len(err.splitlines()) == 1 and os.listdir(tmp_path) == []
 
 
 def test_an_unknown_argument_names_its_command(capsys):
