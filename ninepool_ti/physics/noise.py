@@ -108,6 +108,8 @@ def get_noise(noise) -> NoiseModel:
         if name not in MODELS:
             raise ConfigError(f"unknown noise model {name[:40]!r}; choose one of {sorted(MODELS)}")
         model = MODELS[name]
+        if star and model is NONE:  # no noise scaled is no noise, yet would count as noisy
+            raise ConfigError(f"'none' takes no scale, not {noise[:40]!r}: give none or fastfiz*S")
         if star:
             model = model.scaled(_scale(scale))
         return model

@@ -42,6 +42,13 @@ def test_a_noise_scale_is_a_finite_number_in_range(spec):
         get_noise(spec)
 
 
+@pytest.mark.parametrize("spec", ["none*2", "none*0", "none*"])
+def test_no_noise_takes_no_scale(spec):
+    # "none*2" was a model of zero spreads that the planners took for noise (is_noisy).
+    with pytest.raises(ConfigError, match="'none' takes no scale"):
+        get_noise(spec)
+
+
 def test_a_scale_of_zero_or_the_maximum_is_a_model():
     assert not get_noise("fastfiz*0").sigmas.any()
     top = get_noise(f"fastfiz*{SCALE_MAX:g}")
