@@ -102,10 +102,16 @@ def cmd_train(args) -> int:
         )
     elif os.path.exists(run_dir) and not os.path.isdir(run_dir):
         raise ConfigError(f"--run-dir {run_dir} is a file, not a directory")
-    if args.fresh and os.path.isdir(run_dir) and os.listdir(run_dir) and not _is_run(run_dir):
+    foreign = os.path.isdir(run_dir) and os.listdir(run_dir) and not _is_run(run_dir)
+    if args.fresh and foreign:
         raise ConfigError(
             f"--fresh deletes a run directory; {run_dir} holds files but no run "
             "(no config.yaml, ckpt.pt or metrics.jsonl): not deleted"
+        )
+    if not args.resume and foreign:  # a run there would mix its files with them
+        raise ConfigError(
+            f"{run_dir} holds files but no run: a new run needs a new or empty folder "
+            "(choose another --run-dir)"
         )
     made = not args.resume and (args.fresh or not os.path.exists(run_dir))
     if args.fresh:
@@ -126,10 +132,8 @@ def cmd_train(args) -> int:
             raise ConfigError(f"cannot write {e.filename or run_dir}: {e.strerror}") from None
         raise
     ev = summary.get("eval")
-    msg = (
-        f"{summary['iterations']} iterations, {summary['games']} games, "
-        f"{summary['tuples']} tuples, {summary['updates']} updates in {summary['wall_s']:.0f} s"
-    )
+    counts = ("iterations", "games", "tuples", "updates")
+    msg = ", ".join(_count(summary[k], k) for k in counts) + f" in {summary['wall_s']:.0f} s"
     if ev:
         lo, hi = ev["run_out_ci95"]
         msg += (
@@ -138,6 +142,11 @@ def cmd_train(args) -> int:
         )
     print(f"{msg}; run in {run_dir}")
     return 0
+
+
+def _count(n: int, noun: str) -> str:
+    """ "1 iteration", "2 iterations" (``noun`` plural)."""
+    return f"{n} {noun[:-1] if n == 1 else noun}"
 
 
 RUN_MARKS = ("config.yaml", "ckpt.pt", "metrics.jsonl")  # files only a run's folder holds

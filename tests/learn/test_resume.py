@@ -349,6 +349,13 @@ def test_fresh_deletes_only_a_runs_directory(tmp_path, capsys, monkeypatch):
     assert _cli("--config", str(SMOKE), "--run-dir", str(mine), "--fresh") == 2
     assert "holds files but no run" in _one_line(capsys.readouterr().err)
     assert (mine / "thesis.txt").read_text() == "years of work"
+    # Nor does a new run go into it: that run's folder would then be one --fresh deletes.
+    assert _cli("--config", str(SMOKE), "--run-dir", str(mine)) == 2
+    assert "a new run needs a new or empty folder" in _one_line(capsys.readouterr().err)
+    assert os.listdir(mine) == ["thesis.txt"]
+    (tmp_path / "empty").mkdir()  # an empty folder is fine
+    with pytest.raises(AssertionError, match="training started"):
+        _cli("--config", str(SMOKE), "--run-dir", str(tmp_path / "empty"))
     run = tmp_path / "run"
     run.mkdir()
     (run / "config.yaml").write_text("name: old\n")

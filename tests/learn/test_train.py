@@ -286,7 +286,7 @@ def test_a_run_with_no_evaluation_games_writes_no_evaluation(tmp_path, capsys):
     sets = ["train.eval_games=0", "train.eval_every=1", "selfplay.games_per_iteration=2"]
     assert main([*argv, *[x for s in sets for x in ("--set", s)]]) == 0
     out = capsys.readouterr().out
-    assert "held-out" not in out and "1 iterations" in out
+    assert "held-out" not in out and "1 iteration, " in out
     assert not list(d.glob("eval_*"))
     assert "eval" not in json.loads((d / "summary.json").read_text())
     assert main([*argv[:-1], "1", "--fresh", "--set", "selfplay.games_per_iteration=2"]) == 0
