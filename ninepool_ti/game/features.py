@@ -460,6 +460,10 @@ def feature_sheet(balls, on_table, macro, table: Table | None = None, path_png=N
     else:
         title = "no macro: plane 6 is empty"
     img = sheet_image(planes, title=title, path_name=macro.name if macro is not None else "")
-    if path_png is not None and not cv2.imwrite(str(path_png), img):
-        raise NinepoolError(f"could not write image {str(path_png)!r}")
+    if path_png is not None:  # written by Python: a full disk is an OSError with its cause
+        ok, data = cv2.imencode(".png", img)
+        if not ok:
+            raise NinepoolError(f"could not encode image {str(path_png)!r}")
+        with open(path_png, "wb") as f:
+            f.write(data.tobytes())
     return img

@@ -130,10 +130,21 @@ class Outputs:
                 self._abort()
                 raise
         targets = self._targets()
+        names = list(self._tmp)
         self._abort()
         if isinstance(err, OSError):
-            raise NinepoolError(f"could not write {targets}: {err.strerror or err}") from None
+            why = self._users_names(err.strerror or str(err), names)
+            raise NinepoolError(f"could not write {targets}: {why}") from None
+        if isinstance(err, NinepoolError) and any(tmp in str(err) for tmp, _ in names):
+            raise NinepoolError(self._users_names(str(err), names)) from None
         return False
+
+    @staticmethod
+    def _users_names(message: str, names) -> str:
+        """``message`` with each temporary file's path replaced by its target's."""
+        for tmp, target in names:
+            message = message.replace(tmp, target)
+        return message
 
     def _targets(self) -> str:
         return ", ".join(t for _, t in self._tmp) or "the output"

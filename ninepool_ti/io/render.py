@@ -8,6 +8,8 @@ so pocket ``lt`` is the top-left corner of the picture. Text never lies on the t
 
 from __future__ import annotations
 
+import os
+
 import cv2
 import numpy as np
 
@@ -246,8 +248,13 @@ class Canvas:
         return x
 
     def save(self, path: str):
-        if not cv2.imwrite(str(path), self.img):
-            raise NinepoolError(f"could not write image {path!r}")
+        # Encoded here and written by Python, so that a full disk is an OSError that names
+        # its cause (cv2.imwrite only returns False, after libpng prints to stderr).
+        ok, data = cv2.imencode(os.path.splitext(str(path))[1] or ".png", self.img)
+        if not ok:
+            raise NinepoolError(f"could not encode image {path!r}")
+        with open(path, "wb") as f:
+            f.write(data.tobytes())
         return path
 
 

@@ -159,6 +159,16 @@ def test_the_shortest_trace_step_is_accepted(tmp_path):
     assert len(res["trace"]["cue"]) > res["t_total"] / 1e-3  # sampled at least every ms
 
 
+def test_the_results_may_not_overwrite_the_shots(tmp_path, capsys):
+    src = tmp_path / "in.json"
+    src.write_text(json.dumps(GOOD))
+    for out in (src, tmp_path / "." / "in.json"):
+        assert main(["simulate", "--input", str(src), "--output", str(out)]) == 2
+        line = one_line(capsys)
+        assert "--output" in line and "is the --input file" in line
+        assert json.loads(src.read_text()) == GOOD
+
+
 def test_a_trace_step_without_trace_is_refused_not_ignored(tmp_path, capsys):
     code, out_dir = simulate(tmp_path, json.dumps(GOOD).encode(), "--trace-step", "0.05")
     line = one_line(capsys)
@@ -455,6 +465,46 @@ def test_picture_outputs_need_a_png_name(tmp_path, capsys, command, target):
     assert main(args) == 2
     assert "--output" in one_line(capsys)
     assert sorted(os.listdir(tmp_path)) == ["DIR", "DIR.png", "in.json", "state.json"]
+
+
+@pytest.mark.parametrize("command", ["render", "features"])
+def test_a_full_disk_names_the_users_picture_and_the_cause(tmp_path, capsys, monkeypatch, command):
+    """cv2.imwrite only returned False (after libpng printed to stderr), so a full disk was
+    "could not write image '.r.png.x1y2.tmp.png'": two lines, the temporary file, no cause."""
+    import builtins
+    import errno
+
+    real_open = builtins.open
+
+    def full(path, mode="r", *a, **kw):
+        if "w" in mode and str(path).endswith(".tmp.png"):
+            raise OSError(errno.ENOSPC, os.strerror(errno.ENOSPC), str(path))
+        return real_open(path, mode, *a, **kw)
+
+    monkeypatch.setattr(builtins, "open", full)
+    (tmp_path / "in.json").write_text(json.dumps(GOOD))
+    (tmp_path / "state.json").write_text(json.dumps({"balls": SHOT["balls"]}))
+    out = str(tmp_path / "pic.png")
+    if command == "render":
+        args = ["render", "--input", str(tmp_path / "in.json"), "--shot", "s1", "--output", out]
+    else:
+        args = ["features", "--state", str(tmp_path / "state.json"), "--output", out]
+    assert main(args) == 2
+    line = one_line(capsys)
+    assert f"could not write {out}: No space left on device" in line and ".tmp" not in line
+    assert sorted(os.listdir(tmp_path)) == ["in.json", "state.json"]
+
+
+def test_an_error_naming_a_temporary_file_names_the_users_instead(tmp_path):
+    from ninepool_ti.errors import NinepoolError
+
+    target = str(tmp_path / "g.gif")
+    with pytest.raises(NinepoolError) as e:
+        with outputs.Outputs() as out:
+            tmp = out.path(target)
+            raise NinepoolError(f"the writer failed on {tmp}")
+    assert str(e.value) == f"the writer failed on {target}"
+    assert os.listdir(tmp_path) == []
 
 
 def test_play_checks_its_outputs_and_fps_before_playing(tmp_path, monkeypatch, capsys):
