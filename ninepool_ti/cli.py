@@ -199,7 +199,12 @@ def cmd_play(args) -> int:
     check_output(args.output, "--output", (".gif", ".mp4") + HTML_SUFFIXES)
     png = os.path.splitext(args.output)[0] + ".png"
     if not page:
-        check_output(png, "--output", (".png",))
+        try:
+            check_output(png, "--output", (".png",))
+        except InputError as e:  # a file the user did not name: say what it is
+            raise InputError(
+                f"the summary picture written beside it, {png}: {e.message}", field="--output"
+            ) from None
     _noise(args.noise, "--noise")
     _set_arch(args)
     table = make_table(args.table)
@@ -257,7 +262,10 @@ def cmd_render(args) -> int:
     check_output(args.output, "--output", (".png",) + HTML_SUFFIXES)
     batch = load_shots(args.input, args.table)
     if args.shot not in batch.ids:
-        raise InputError(f"no shot with id {args.shot!r} in {args.input}", field="--shot")
+        ids = ", ".join(map(repr, batch.ids[:8])) + (", ..." if len(batch.ids) > 8 else "")
+        raise InputError(
+            f"no shot with id {args.shot!r} in {args.input} (its ids: {ids})", field="--shot"
+        )
     k = batch.ids.index(args.shot)
     table = make_table(batch.table)
     one = batch.part(k, k + 1)

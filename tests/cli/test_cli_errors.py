@@ -517,7 +517,18 @@ def test_play_checks_its_outputs_and_fps_before_playing(tmp_path, monkeypatch, c
     ):
         args = [str(tmp_path / a) if a.startswith(("g.", "h.")) else a for a in args]
         assert main(["play", *args]) == 2
-        one_line(capsys)
+        line = one_line(capsys)
+        if args[-1].endswith("g.gif"):  # the clash is with the PNG beside it: said so
+            assert "the summary picture written beside it" in line and "g.png" in line
+
+
+def test_render_lists_the_ids_a_file_holds(tmp_path, capsys):
+    doc = {"table": "9ft", "shots": [dict(SHOT, id=f"s{k}") for k in range(10)]}
+    (tmp_path / "in.json").write_text(json.dumps(doc))
+    argv = ["render", "--input", str(tmp_path / "in.json"), "--shot", "x"]
+    assert main([*argv, "--output", str(tmp_path / "r.png")]) == 2
+    line = one_line(capsys)
+    assert "no shot with id 'x'" in line and "(its ids: 's0', 's1'" in line and "..." in line
 
 
 def test_features_state_faults_name_the_file(tmp_path, capsys):
