@@ -143,6 +143,12 @@ def parse_shots(doc, table_override=None) -> ShotBatch:
     seed = doc.get("seed", 0)
     if isinstance(seed, bool) or not isinstance(seed, int) or not 0 <= seed <= SEED_MAX:
         raise InputError(f"must be an integer in [0, 2^64), got {brief(seed)}", field="seed")
+    if "seed" in doc and not is_noisy(noise):  # it would change nothing, silently
+        raise InputError(
+            'seeds the execution noise, and the file has none: add "noise": "fastfiz" (or drop '
+            "the seed)",
+            field="seed",
+        )
     table = table_override or doc.get("table", "9ft")
     if not isinstance(table, str) or table not in SIZES:
         raise InputError(f"must be one of {sorted(SIZES)}, got {brief(table)}", field="table")

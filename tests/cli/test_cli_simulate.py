@@ -124,6 +124,18 @@ def test_help_explains_units(capsys):
     assert "m/s" in out and "degrees" in out and "fractions of R" in out
 
 
+@pytest.mark.parametrize("noise", [None, "none"])
+def test_a_seed_without_noise_is_refused_not_ignored(tmp_path, capsys, noise):
+    doc = json.loads(json.dumps(GOOD))
+    doc["seed"] = 3
+    if noise:
+        doc["noise"] = noise
+    code, _ = run(tmp_path, doc)
+    err = capsys.readouterr().err.strip()
+    assert code == 2 and "field 'seed': seeds the execution noise, and the file has none" in err
+    assert len(err.splitlines()) == 1
+
+
 def test_noise_and_seed_in_the_file_perturb_reproducibly(tmp_path, capsys):
     doc = json.loads(json.dumps(GOOD))
     doc["noise"], doc["seed"] = "fastfiz", 3
