@@ -248,6 +248,15 @@ def test_a_checkpoint_for_an_agent_without_weights_names_the_option(tmp_path, ca
     assert len(err.splitlines()) == 1 and os.listdir(tmp_path) == []
 
 
+def test_which_agents_take_a_checkpoint():
+    from ninepool_ti.agents.registry import takes
+
+    assert takes("rl", "checkpoint")  # from learn, through the entry point
+    assert not takes("greedy", "checkpoint") and not takes("random", "checkpoint")
+    assert takes("mcts", "robust_halving") and not takes("mcts", "checkpoint")
+    assert takes("nosuchagent", "checkpoint")  # left to make_agent to refuse by name
+
+
 def test_an_unknown_argument_names_its_command(capsys):
     """argparse leaves a subcommand's unknown arguments to the top parser, which said
     "ninepool: error" and pointed to ninepool --help; now it names the command."""
