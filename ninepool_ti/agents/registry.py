@@ -75,15 +75,13 @@ def make_agent(spec: str, noise=None, **defaults) -> Agent:
     for k, v in defaults.items():
         kw.setdefault(k, v)
     if cls is not None:
-        # A class without an __init__ of its own takes no options (object's takes *args).
-        own = cls.__init__ is not object.__init__
-        sig = inspect.signature(cls.__init__).parameters if own else {}
+        sig, any_key = _options(cls)
         params = [p for p in sig if p != "self"]
         bad = sorted(set(kw) - set(params))
-        if bad and not any(p.kind is p.VAR_KEYWORD for p in sig.values()):
-            takes = ", ".join(params) if params else "none"
+        if bad and not any_key:
+            listed = ", ".join(params) if params else "none"
             raise ConfigError(
-                f"agent {name!r} has no option {', '.join(map(repr, bad))}; it takes {takes}"
+                f"agent {name!r} has no option {', '.join(map(repr, bad))}; it takes {listed}"
             )
         hidden = sorted(given & set(getattr(cls, "python_only", ())))
         if hidden:
@@ -124,14 +122,23 @@ def shown(value) -> str:
     return json.dumps(value) if isinstance(value, bool) or value is None else repr(value)
 
 
+def _options(cls):
+    """The parameters of agent class ``cls``'s ``__init__`` and whether it takes any keyword
+    (``**kw``). A class without an ``__init__`` of its own takes none (object's takes *args)."""
+    if cls.__init__ is object.__init__:
+        return {}, False
+    sig = inspect.signature(cls.__init__).parameters
+    return sig, any(p.kind is p.VAR_KEYWORD for p in sig.values())
+
+
 def takes(name: str, option: str) -> bool:
     """Whether the agent registered as ``name`` takes ``option`` (True for an unknown name,
     left to ``make_agent`` to refuse, and for an agent that takes any keyword)."""
     cls = _lookup(name)
-    if cls is None or cls.__init__ is object.__init__:
-        return cls is None
-    sig = inspect.signature(cls.__init__).parameters
-    return option in sig or any(p.kind is p.VAR_KEYWORD for p in sig.values())
+    if cls is None:
+        return True
+    sig, any_key = _options(cls)
+    return option in sig or any_key
 
 
 def names() -> list:
