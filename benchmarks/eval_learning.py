@@ -36,9 +36,8 @@ def main():
     )
     args = ap.parse_args()
 
-    from learn.agent import RLAgent, load_player
+    from learn.agent import RLAgent, load_player, mcts_like
     from learn.nets import build_net
-    from ninepool_ti.agents import get_agent
     from ninepool_ti.game import evaluate
     from ninepool_ti.io import plot_hist
 
@@ -55,9 +54,7 @@ def main():
         "rl (untrained)": RLAgent.from_config(fresh, cfg, noise=noise),
     }
     if not args.skip_mcts:
-        # rl's halving of its noisy replays is the config's: mcts gets the same.
-        kw = {"noise": noise, "robust_halving": cfg.search.robust_halving}
-        players["mcts"] = get_agent("mcts", **(kw if noise != "none" else {}))
+        players["mcts"] = mcts_like(cfg)
     rows = []
     for name, agent in players.items():
         r = evaluate(

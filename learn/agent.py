@@ -188,3 +188,14 @@ class RLAgent(PlannerAgent):
     def info(self, d, game) -> dict:
         micro = np.asarray(d.micro, dtype=np.float64)
         return {"decision": d, "micro": micro, **super().info(d, game)}
+
+
+def mcts_like(cfg) -> MCTSAgent:
+    """The mcts baseline for a training config's rl (``RLAgent.from_config``): under its
+    self-play noise, with its search's halving of the noisy replays (mcts's own default
+    halves), so that the two differ in what rl learned and its budget, not in how the replays
+    are spent."""
+    noise = cfg.selfplay.noise
+    if not is_noisy(noise):
+        return MCTSAgent()
+    return MCTSAgent(noise=noise, robust_halving=cfg.search.robust_halving)

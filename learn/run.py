@@ -27,15 +27,14 @@ import torch
 
 from learn import config as C
 from learn import weights
-from learn.agent import RLAgent, load_player
+from learn.agent import RLAgent, load_player, mcts_like
 from learn.learner import Learner, atomic_write, read_checkpoint
 from learn.nets import Q_PARAMS, build_net, check_device
 from learn.plots import plot_run
 from learn.replay_buffer import ReplayBuffer, stack_transitions
 from learn.selfplay import SelfPlay
-from ninepool_ti import ConfigError, evaluate, get_agent
+from ninepool_ti import ConfigError, evaluate
 from ninepool_ti.io import plot_hist
-from ninepool_ti.physics import is_noisy
 
 
 def _q_form(cfg) -> str:
@@ -490,12 +489,8 @@ def _eval(run: Run, games: int, tag: str) -> dict:
     res["iteration"] = run.iteration
     shown = [res]
     if cfg.train.compare_mcts:
-        kw = {"noise": noise} if is_noisy(noise) else {}
-        # The same halving of the noisy replays as rl's search here (the config's), so
-        # that the two differ in what rl learned and its budget, not in how replays are spent.
-        kw["robust_halving"] = cfg.search.robust_halving
         base = evaluate(
-            get_agent("mcts", **kw),
+            mcts_like(cfg),
             games=games,
             seed=seed,
             noise=noise,

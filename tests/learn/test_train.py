@@ -302,19 +302,21 @@ def test_the_runs_mcts_baseline_halves_its_replays_as_the_runs_search_does(
     import learn.run
 
     made = []
-    real = learn.run.get_agent
+    real = learn.run.mcts_like
 
-    def recording(name, **kw):
-        made.append((name, kw))
-        return real(name, **kw)
+    def recording(cfg):
+        made.append(real(cfg))
+        return made[-1]
 
-    monkeypatch.setattr(learn.run, "get_agent", recording)
+    monkeypatch.setattr(learn.run, "mcts_like", recording)
     cfg = _cfg()
     cfg.train.iterations, cfg.train.eval_games, cfg.train.compare_mcts = 1, 1, True
     cfg.selfplay.games_per_iteration, cfg.selfplay.noise = 1, "fastfiz"
     cfg.search = dataclasses.replace(cfg.search, robust_halving=halving)
     s = train(cfg, str(tmp_path / "r"), progress=False, final_eval=True)
-    assert made == [("mcts", {"noise": "fastfiz", "robust_halving": halving})]
+    (mcts,) = made
+    assert mcts.name == "mcts" and mcts.game_noise is not None
+    assert mcts.config.robust_halving == halving
     assert "mcts" in json.loads((tmp_path / "r" / "eval_final.json").read_text())
     assert s["eval"]["games"] == 1
 
