@@ -24,6 +24,7 @@ from __future__ import annotations
 import argparse
 import json
 import math
+import sys
 import time
 
 import numpy as np
@@ -110,6 +111,12 @@ def main():
             raise SystemExit("give one label per agent")
         if args.side_by_side < 1:
             raise SystemExit("--side-by-side must be at least 1")
+        if args.side_by_side > args.games:
+            print(
+                f"note: --side-by-side {args.side_by_side} is more than --games {args.games}: "
+                f"the {args.games} game(s) run at once",
+                file=sys.stderr,
+            )
         rows = play(args)
     report(args, rows)
 

@@ -168,7 +168,7 @@ def cmd_eval(args) -> int:
         table=make_table(args.table),
         progress=not args.quiet,
         agent_name=args.agent,
-        side_by_side=args.side_by_side,
+        side_by_side=_side_by_side(args),
     )
     with Outputs() as out:  # the JSON and its PNG, both or neither
         if args.json:
@@ -313,7 +313,7 @@ def cmd_fit_value(args) -> int:
         args.seed,
         noise,
         make_table(args.table),
-        side_by_side=args.side_by_side,
+        side_by_side=_side_by_side(args),
         on_game=None if bar is None else (lambda r: bar.update(1)),
     )
     if bar is not None:
@@ -626,6 +626,18 @@ def _positive(s):
     if v <= 0:
         raise argparse.ArgumentTypeError(f"must be a positive integer, not {s!r}")
     return v
+
+
+def _side_by_side(args) -> int:
+    """``--side-by-side``, said when it is more than ``--games`` (all the games then run at
+    once, and ms/decision, wall time over decisions, reads high)."""
+    if args.side_by_side > args.games:
+        warnings.warn(
+            f"--side-by-side {args.side_by_side} is more than --games {args.games}: "
+            f"the {args.games} game(s) run at once",
+            stacklevel=2,
+        )
+    return min(args.side_by_side, args.games)
 
 
 def _one_line_warning(message, category, filename, lineno, file=None, line=None):

@@ -406,15 +406,22 @@ def test_eval_makes_folders_and_writes_the_json_and_png(tmp_path):
     assert os.listdir(png.parent) == ["h.png"]
 
 
-def test_eval_side_by_side_plays_the_same_games(tmp_path):
-    out = {}
-    for side in ("1", "3"):
+def test_eval_side_by_side_plays_the_same_games(tmp_path, capsys):
+    out, said = {}, {}
+    for side in ("1", "3", "6"):
         js = tmp_path / f"e{side}.json"
         args = ["eval", "--agent", "mcts:max_steps=20", "--games", "4", "--seed", "2"]
         assert main([*args, "--side-by-side", side, "--quiet", "--json", str(js)]) == 0
         out[side] = json.loads(js.read_text())
+        said[side] = capsys.readouterr().err
     for key in ("run_out_rate", "consecutive_hist", "shots"):
-        assert out["1"][key] == out["3"][key], key
+        assert out["1"][key] == out["3"][key] == out["6"][key], key
+    # More side by side than games: said, in one line, and the games are the same.
+    assert "warning" not in said["1"] + said["3"]
+    warned = [line for line in said["6"].splitlines() if "warning" in line]
+    assert warned == [
+        "ninepool: warning: --side-by-side 6 is more than --games 4: the 4 game(s) run at once"
+    ]
     assert out["1"]["shots"] > 4  # some runs went on: the searches did more than one shot
 
 
