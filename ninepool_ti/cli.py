@@ -629,9 +629,11 @@ def _positive(s):
 
 
 def _side_by_side(args) -> int:
-    """``--side-by-side``, said when it is more than ``--games`` (all the games then run at
-    once, and ms/decision, wall time over decisions, reads high)."""
-    if args.side_by_side > args.games:
+    """``--side-by-side``, said when the user gave more than ``--games`` (all the games then
+    run at once, and ms/decision, wall time over decisions, reads high); a default above a
+    small ``--games`` is not the user's doing, and is not said."""
+    given = any(a.startswith("--side-by-side") for a in getattr(args, "argv", ()))
+    if given and args.side_by_side > args.games:
         warnings.warn(
             f"--side-by-side {args.side_by_side} is more than --games {args.games}: "
             f"the {args.games} game(s) run at once",

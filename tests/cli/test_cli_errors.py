@@ -425,6 +425,27 @@ def test_eval_side_by_side_plays_the_same_games(tmp_path, capsys):
     assert out["1"]["shots"] > 4  # some runs went on: the searches did more than one shot
 
 
+def test_a_default_side_by_side_above_the_games_is_not_said(tmp_path, capsys):
+    out = tmp_path / "v.json"
+    # fit-value plays 16 side by side by default: 2 games are no mistake of the user's.
+    main(["fit-value", "--agent", "random", "--games", "2", "--quiet", "--out", str(out)])
+    assert "side-by-side" not in capsys.readouterr().err
+    main(
+        [
+            "fit-value",
+            "--agent",
+            "random",
+            "--games",
+            "2",
+            "--side-by-side=3",
+            "--quiet",
+            "--out",
+            str(out),
+        ]
+    )
+    assert "--side-by-side 3 is more than --games 2" in capsys.readouterr().err
+
+
 def test_ctrl_c_while_eval_plots_leaves_neither_file(tmp_path, monkeypatch, capsys):
     real = cli.plot_hist
 
