@@ -90,6 +90,11 @@ def run_batch(steps: Iterable[collections.abc.Generator], window: Optional[int] 
             gen = next(source, None)
             if gen is None:
                 return
+            if not isinstance(gen, collections.abc.Generator):
+                raise TypeError(
+                    f"run_batch runs search generators (search.plan_steps(...)), not "
+                    f"{type(gen).__name__}"
+                )
             i, started = started, started + 1
             live[i] = gen
             advance(i, None, first=True)

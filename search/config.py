@@ -8,7 +8,10 @@ from __future__ import annotations
 
 import dataclasses
 import math
+import numbers
 from typing import Optional
+
+import numpy as np
 
 #: ``SearchConfig.stopping`` value for the paper's repeated t-test refresh rule.
 STOPPING_TTEST = "ttest"
@@ -93,6 +96,7 @@ class SearchConfig:
     depth2_trials: int = 8
 
     def __post_init__(self) -> None:
+        self._check_types()
         if not 0.0 <= self.alpha <= 1.0:
             raise ValueError(f"alpha must be in [0, 1], got {self.alpha}")
         if not 0.0 <= self.gamma <= 1.0:
@@ -123,3 +127,41 @@ class SearchConfig:
             raise ValueError(f"depth must be 1 or 2, got {self.depth}")
         if self.depth2_trials < 1:
             raise ValueError(f"depth2_trials must be >= 1, got {self.depth2_trials}")
+
+    def _check_types(self) -> None:
+        """A wrong type is a ``TypeError`` naming the field, before any range is compared (a
+        float count would fail deep inside a search, or be truncated; a string flag would
+        count as on)."""
+        for name in _INTEGERS:
+            value = getattr(self, name)
+            if value is None and name == "max_trials":
+                continue
+            if isinstance(value, (bool, np.bool_)) or not isinstance(value, numbers.Integral):
+                allowed = "an integer or None" if name == "max_trials" else "an integer"
+                raise TypeError(f"SearchConfig.{name} must be {allowed}, not {value!r}")
+        for name in _REALS:
+            value = getattr(self, name)
+            if isinstance(value, (bool, np.bool_)) or not isinstance(value, numbers.Real):
+                raise TypeError(f"SearchConfig.{name} must be a number, not {value!r}")
+            if not math.isfinite(value):
+                raise ValueError(f"SearchConfig.{name} must be finite, not {value!r}")
+        for name in _FLAGS:
+            value = getattr(self, name)
+            if not isinstance(value, (bool, np.bool_)):
+                raise TypeError(f"SearchConfig.{name} must be True or False, not {value!r}")
+        if not isinstance(self.stopping, str):
+            raise TypeError(f"SearchConfig.stopping must be a string, not {self.stopping!r}")
+
+
+_INTEGERS = (
+    "max_steps",
+    "batch_size",
+    "max_trials",
+    "robust",
+    "robust_candidates",
+    "robust_halving",
+    "depth",
+    "depth2_trials",
+)
+_REALS = ("alpha", "gamma", "t_multiplier", "q_star_init", "anytime_alpha", "anytime_rho")
+_FLAGS = ("robust_across_macros", "mean_first")

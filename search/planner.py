@@ -232,7 +232,14 @@ def plan_batch(
     per root; ``rngs`` one seed or generator per root (default: fresh OS entropy). A
     deterministic game and evaluator give the decisions ``plan`` gives, root by root.
     """
+    if not isinstance(states, collections.abc.Iterable) or isinstance(states, (str, bytes)):
+        raise TypeError(f"plan_batch takes a sequence of states, not {type(states).__name__}")
     states = list(states)
+    if rngs is not None and not isinstance(rngs, collections.abc.Iterable):
+        raise TypeError(
+            f"plan_batch takes one seed or generator per state in rngs (a sequence), not "
+            f"{type(rngs).__name__}: rngs=[0, 1, ...]"
+        )
     if isinstance(games, collections.abc.Sequence):
         games = list(games)
         if len(games) != len(states):
@@ -258,7 +265,12 @@ def plan_steps(
     arguments are ``plan``'s.
     """
     config = SearchConfig() if config is None else config
-    space = game.micro_space
+    if not isinstance(config, SearchConfig):
+        raise TypeError(
+            f"config must be a search.SearchConfig (or None), not {type(config).__name__}: "
+            "SearchConfig(**settings)"
+        )
+    space = getattr(game, "micro_space", None)
     if not isinstance(space, MicroSpace):
         raise TypeError("game.micro_space must be a search.MicroSpace")
     if config.robust > 0 and not callable(getattr(game, "simulate_noisy", None)):
@@ -410,9 +422,21 @@ def _streams(rng: RngLike, used: Sequence[bool]) -> Tuple[Optional[np.random.Gen
     if isinstance(rng, np.random.Generator):
         seed_seq = np.random.SeedSequence(rng.integers(0, 2**_SEED_BITS, size=4).tolist())
     elif isinstance(rng, np.random.SeedSequence):
-        seed_seq = rng
+        # A copy as given: spawning from the caller's own would change it, and the same
+        # SeedSequence passed again would give another decision.
+        seed_seq = np.random.SeedSequence(
+            rng.entropy, spawn_key=rng.spawn_key, pool_size=rng.pool_size
+        )
     else:
-        seed_seq = np.random.SeedSequence(rng)
+        try:
+            if isinstance(rng, (bool, np.bool_, float)):
+                raise TypeError
+            seed_seq = np.random.SeedSequence(rng)
+        except (TypeError, ValueError):
+            raise TypeError(
+                "rng must be a seed (an integer >= 0, or a sequence of them, or a numpy "
+                f"SeedSequence), a numpy Generator or None, not {rng!r}"
+            ) from None
     children = seed_seq.spawn(_NUM_STREAMS)
     return tuple(np.random.default_rng(s) if u else None for s, u in zip(children, used))
 
@@ -473,8 +497,18 @@ def _policy(
 
 
 def _check_outcome(result: Any, k: int, what: str) -> _Outcome:
-    next_states, rewards, terminal = result
+    try:
+        next_states, rewards, terminal = result
+    except (TypeError, ValueError):
+        raise TypeError(
+            f"game.{what} must return (next_states, rewards, terminal), not {_described(result)}"
+        ) from None
     if type(next_states) is not list:
+        if not isinstance(next_states, collections.abc.Iterable):
+            raise TypeError(
+                f"game.{what} must return a sequence of {k} next states first, not "
+                f"{type(next_states).__name__}"
+            )
         next_states = list(next_states)
     rewards = np.asarray(rewards, dtype=np.float64)
     terminal = np.asarray(terminal, dtype=bool)
@@ -487,6 +521,14 @@ def _check_outcome(result: Any, k: int, what: str) -> _Outcome:
     if not all(map(math.isfinite, rewards.tolist())):
         raise ValueError(f"game.{what} returned non-finite rewards")
     return _Outcome(next_states, rewards, terminal)
+
+
+def _described(value: Any) -> str:
+    """A short description of what a game returned: its type, and its length if it has one."""
+    try:
+        return f"a {type(value).__name__} of {len(value)}"
+    except TypeError:
+        return f"a {type(value).__name__}"
 
 
 def _batch_simulator(game: MacroGame) -> bool:

@@ -7,7 +7,7 @@ import numpy as np
 import pytest
 from search_testkit import ONE_DIM, CountingEvaluator, MicroHashGame, SequenceGame
 
-from search import RenewalRule, SearchConfig, plan
+from search import RenewalRule, SearchConfig, plan, plan_batch, run_batch
 from search.planner import STOPPED_BY_MAX_TRIALS, STOPPED_BY_RENEWAL
 from search.renewal import RenewalStep
 from search.tree import NO_CHILD, ROOT
@@ -331,6 +331,86 @@ def test_the_papers_defaults():
     ):
         with pytest.raises(ValueError):
             SearchConfig(**bad)
+
+
+@pytest.mark.parametrize(
+    "bad, says",
+    [
+        (dict(batch_size=2.5), "batch_size must be an integer, not 2.5"),
+        (dict(max_trials=3.5), "max_trials must be an integer or None, not 3.5"),
+        (dict(robust=2.5), "robust must be an integer"),
+        (dict(robust_halving=1.5), "robust_halving must be an integer"),
+        (dict(max_steps=10.5), "max_steps must be an integer"),
+        (dict(depth2_trials=True), "depth2_trials must be an integer, not True"),
+        (dict(alpha="0.9"), "alpha must be a number, not '0.9'"),
+        (dict(gamma=None), "gamma must be a number, not None"),
+        (dict(mean_first="no"), "mean_first must be True or False, not 'no'"),
+        (dict(robust_across_macros=1), "robust_across_macros must be True or False"),
+        (dict(stopping=None), "stopping must be a string"),
+    ],
+)
+def test_a_config_of_the_wrong_type_is_refused_naming_the_field(bad, says):
+    with pytest.raises(TypeError, match=f"SearchConfig.{says}"):
+        SearchConfig(**bad)
+
+
+def test_numpy_numbers_and_flags_are_taken():
+    config = SearchConfig(batch_size=np.int64(4), alpha=np.float32(0.9), mean_first=np.bool_(1))
+    d = plan(SequenceGame(SCRIPT), CountingEvaluator(), "s0", config, rng=0)
+    assert d.num_trials > 0
+    with pytest.raises(TypeError, match="max_steps must be an integer, not inf"):
+        SearchConfig(max_steps=float("inf"))
+    with pytest.raises(ValueError, match="t_multiplier must be finite"):
+        SearchConfig(t_multiplier=float("nan"))
+
+
+def test_misused_entry_points_say_what_they_take():
+    game, ev = SequenceGame(SCRIPT), CountingEvaluator()
+    with pytest.raises(TypeError, match=r"config must be a search.SearchConfig .* not dict"):
+        plan(game, ev, "s0", {"batch_size": 4}, rng=0)
+    with pytest.raises(TypeError, match="rng must be a seed .* not -1"):
+        plan(game, ev, "s0", rng=-1)
+    with pytest.raises(TypeError, match="rng must be a seed .* not 2.5"):
+        plan(game, ev, "s0", rng=2.5)
+    with pytest.raises(TypeError, match=r"rngs \(a sequence\), not int"):
+        plan_batch(game, ev, ["s0", "s1"], rngs=0)
+    with pytest.raises(TypeError, match="sequence of states, not int"):
+        plan_batch(game, ev, 2, rngs=[0])
+    with pytest.raises(TypeError, match=r"search generators \(search.plan_steps"):
+        run_batch([plan(SequenceGame(SCRIPT), ev, "s0", rng=0)])
+    with pytest.raises(TypeError, match="micro_space must be a search.MicroSpace"):
+        plan(object(), ev, "s0", rng=0)
+
+
+def test_a_seed_sequence_gives_the_same_decision_each_time_and_is_left_as_given():
+    ss = np.random.SeedSequence(77)
+    config = SearchConfig(max_steps=40, batch_size=4)
+    a = plan(MicroHashGame(3), CountingEvaluator(dim=2), "s0", config, rng=ss)
+    b = plan(MicroHashGame(3), CountingEvaluator(dim=2), "s0", config, rng=ss)
+    c = plan(MicroHashGame(3), CountingEvaluator(dim=2), "s0", config, rng=77)
+    assert ss.n_children_spawned == 0
+    np.testing.assert_array_equal(a.trials.micro, b.trials.micro)
+    np.testing.assert_array_equal(a.trials.micro, c.trials.micro)  # as its own seed gives
+
+
+class _TwoTupleGame(SequenceGame):
+    def simulate(self, state, macro, micros):
+        states, rewards, _ = super().simulate(state, macro, micros)
+        return states, rewards
+
+
+class _OneStateGame(SequenceGame):
+    def simulate(self, state, macro, micros):
+        _, rewards, terminal = super().simulate(state, macro, micros)
+        return 7, rewards, terminal
+
+
+def test_a_simulate_of_the_wrong_shape_is_named():
+    ev = CountingEvaluator()
+    with pytest.raises(TypeError, match=r"game.simulate must return \(next_states, rewards, "):
+        plan(_TwoTupleGame(SCRIPT), ev, "s0", rng=0)
+    with pytest.raises(TypeError, match="game.simulate must return a sequence of 1 next states"):
+        plan(_OneStateGame(SCRIPT), ev, "s0", rng=0)
 
 
 class _BrokenGame(SequenceGame):
