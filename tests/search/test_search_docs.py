@@ -33,3 +33,22 @@ def test_the_putting_benchmark_prints_what_the_docs_show(capsys):
     shown = re.search(r"```json\n(.*?)```", text[cmd:], flags=re.S)[1]
     assert main(["--json"]) == 0
     assert json.loads(capsys.readouterr().out) == json.loads(shown)
+
+
+def _table_names(text: str, heading: str) -> set:
+    """The backquoted names in the first column of the table under ``heading``."""
+    table = re.search(r"((?:^\|.*\n)+)", text[text.index(heading) :], flags=re.M)[1]
+    rows = re.findall(r"^\| ([^|]+) \|", table, flags=re.M)
+    return {name for row in rows for name in re.findall(r"`(\w+)`", row)}
+
+
+def test_the_docs_tables_name_every_config_and_decision_field():
+    import dataclasses
+
+    from search import Decision, SearchConfig
+
+    text = DOC.read_text()
+    config = {f.name for f in dataclasses.fields(SearchConfig)}
+    assert config - _table_names(text, "## `SearchConfig`") == set()
+    decision = {f.name for f in dataclasses.fields(Decision)} - {"state"}
+    assert decision - _table_names(text, "### What `plan` returns") == set()
