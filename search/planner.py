@@ -515,7 +515,8 @@ def _check_outcome(result: Any, k: int, what: str) -> _Outcome:
     if len(next_states) != k or rewards.shape != (k,) or terminal.shape != (k,):
         raise ValueError(
             f"game.{what} on {k} micros returned {len(next_states)} states, rewards "
-            f"{rewards.shape} and terminal {terminal.shape}"
+            f"{rewards.shape} and terminal {terminal.shape}, where it should return {k} "
+            f"states, rewards ({k},) and terminal ({k},)"
         )
     # On Python floats: for the few rows of a batch, cheaper than two numpy calls.
     if not all(map(math.isfinite, rewards.tolist())):

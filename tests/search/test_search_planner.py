@@ -131,8 +131,11 @@ def test_simulate_batch_output_is_checked():
             nxt, r, t = super().simulate_batch(state, macros, micros)
             return nxt[:-1], r[:-1], t[:-1]
 
-    with pytest.raises(ValueError, match="simulate_batch"):
+    with pytest.raises(ValueError, match="simulate_batch") as e:
         plan(Short(3), CountingEvaluator(dim=2), "s0", SearchConfig(batch_size=4), rng=0)
+    # What came back, and what should have.
+    assert "returned 3 states, rewards (3,) and terminal (3,)" in str(e.value)
+    assert "should return 4 states, rewards (4,) and terminal (4,)" in str(e.value)
 
 
 @pytest.mark.parametrize("k", [1, 4])
