@@ -17,7 +17,7 @@ from learn.learner import read_checkpoint
 from learn.net_evaluator import NetEvaluator
 from learn.nets import build_net, check_device
 from ninepool_ti import ConfigError
-from ninepool_ti.agents import MCTSAgent, PlannerAgent, for_noise, halving_for
+from ninepool_ti.agents import MCTSAgent, PlannerAgent, for_noise, halving_for, placement_for
 from ninepool_ti.physics import is_noisy
 from search import SearchConfig
 
@@ -66,7 +66,9 @@ class RLAgent(PlannerAgent):
     file; by default ``runout`` for a player loaded from a file (the shipped weights or
     ``checkpoint``) under noise (28.3% against 20.0% without it on 1,000 paired games under
     fastfiz, docs/learning.md), ``none`` without noise (not measured there) and given ``net``
-    (self-play and the training run's own evaluation).
+    (self-play and the training run's own evaluation). ``placement``: with ball in hand after
+    the break, the spots searched (``ninepool_ti.agents.planner.placement_for``; by default
+    ``NOISY_PLACEMENT`` under noise, the straight-in rule without it and in self-play).
     """
 
     name = "rl"
@@ -90,6 +92,7 @@ class RLAgent(PlannerAgent):
         budget: str = "",
         explore: float | None = None,
         value: str = "",
+        placement: int | None = None,
     ):
         if not value:  # from a file under noise: the run-out value (fitted under fastfiz)
             value = "runout" if net is None and is_noisy(noise) else "none"
@@ -140,7 +143,13 @@ class RLAgent(PlannerAgent):
         if max_trials:
             search = dataclasses.replace(search, max_trials=None if max_trials < 0 else max_trials)
         super().__init__(
-            for_noise(search, noise), noise, max_macros or 8, sweep, explore=explore, value=value
+            for_noise(search, noise),
+            noise,
+            max_macros or 8,
+            sweep,
+            explore=explore,
+            value=value,
+            placement=placement_for("rl", placement, noise),
         )
         self.net = net
         self.device = device
@@ -160,6 +169,7 @@ class RLAgent(PlannerAgent):
             sweep=sp.sweep,
             explore=sp.explore or None,
             value=sp.value,
+            placement=0,  # self-play places by the straight-in rule: its throughput as before
         )
 
     def evaluator_for(self, table):

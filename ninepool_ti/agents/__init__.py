@@ -10,10 +10,12 @@ from ninepool_ti.agents import greedy, planner, random  # noqa: F401  (they regi
 from ninepool_ti.agents.base import Agent, Choice
 from ninepool_ti.agents.planner import (
     NOISY_HALVING,
+    NOISY_PLACEMENT,
     MCTSAgent,
     PlannerAgent,
     for_noise,
     halving_for,
+    placement_for,
 )
 from ninepool_ti.agents.registry import (
     get_agent,
@@ -31,6 +33,8 @@ __all__ = [
     "for_noise",
     "halving_for",
     "NOISY_HALVING",
+    "placement_for",
+    "NOISY_PLACEMENT",
     "register",
     "get_agent",
     "make_agent",

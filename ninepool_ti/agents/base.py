@@ -44,6 +44,12 @@ class Agent:
         return self.decide(state, table, rng)
         yield  # a generator: never reached
 
+    def place_steps(self, state: GameState, table: Table, rng: np.random.Generator):
+        """``place`` as a generator of ``search.Call``, as ``decide_steps`` is ``decide``'s;
+        here ``place`` itself, with no calls to merge."""
+        return self.place(state, table, rng)
+        yield  # a generator: never reached
+
     def place(self, state: GameState, table: Table, rng: np.random.Generator) -> np.ndarray:
         """Ball in hand: a straight-in shot on the ball on, 0.35 m behind the ghost ball,
         for the pocket that gives the shortest object-ball path; the head spot otherwise."""
@@ -103,6 +109,33 @@ def place_many(balls, on_table, table: Table) -> tuple:
     out = xy[s, pocket, first[s, pocket]]
     out[~found] = np.nan
     return out, found
+
+
+#: The spots a planner searches from with ball in hand (``placement_spots``): behind the ball
+#: on, for each pocket, on the straight-in line and turned this many degrees about the ball
+#: (cut shots), at these distances (m) behind the ghost ball.
+PLACEMENT_ANGLES = (-25.0, 0.0, 25.0)
+PLACEMENT_BACKS = (0.2, 0.45)
+
+
+def placement_spots(state: GameState, table: Table) -> np.ndarray:
+    """[P, 2] the legal ball-in-hand spots a planner considers (P at most 6 x 3 x 2): for each
+    pocket, each angle of ``PLACEMENT_ANGLES`` and each distance of ``PLACEMENT_BACKS``,
+    behind the ghost ball of the ball on for that pocket, turned about it; spots that
+    overlap a ball or leave the playing area are left out."""
+    R = DEFAULT.ball.R
+    o = state.balls[state.ball_on]
+    spots = []
+    for p in table.pockets[:, :2]:
+        u = (p - o) / np.linalg.norm(p - o)
+        for angle in np.radians(PLACEMENT_ANGLES):
+            c, s = np.cos(angle), np.sin(angle)
+            w = np.array([c * u[0] - s * u[1], s * u[0] + c * u[1]])
+            for back in PLACEMENT_BACKS:
+                xy = o - 2 * R * u - back * w
+                if valid_placement(xy, state.balls, state.on_table, table, R)[0]:
+                    spots.append(xy)
+    return np.array(spots, dtype=np.float64).reshape(-1, 2)
 
 
 def _clear(a, b, state, skip, R):

@@ -12,14 +12,16 @@ import dataclasses
 
 import numpy as np
 
-from ninepool_ti.agents.base import Agent, Choice
+from ninepool_ti.agents.base import Agent, Choice, placement_spots
 from ninepool_ti.agents.registry import register, shown
 from ninepool_ti.errors import ConfigError
 from ninepool_ti.game.heuristics import HeuristicEvaluator
 from ninepool_ti.game.search_game import NineBall, micros_to_actions
+from ninepool_ti.game.state import place_cue_ball
 from ninepool_ti.game.value import ValueEvaluator, load_value
 from ninepool_ti.physics.noise import is_noisy
 from search import Decision, SearchConfig, plan_steps, run_steps
+from search.batch import call
 
 #: The robust re-ranking a planner uses under execution noise when its config sets none: the
 #: 8 best root children over all macros (and each tried macro's best), 32 noisy replays each.
@@ -65,6 +67,27 @@ def explore_for(explore, noise) -> float:
     return float(explore)
 
 
+#: Ball in hand after the break, under noise: a planner searches from this many spots (the
+#: best of ``placement_spots`` by its evaluator's value of the position) and places the cue
+#: ball where its search values the shot it would play highest. 0: the straight-in rule of
+#: ``Agent.place``. On 435 ball-in-hand games of 2,000 fresh ones under fastfiz noise, rl
+#: ran out 53.6% of them against 36.3% with the straight-in rule (docs/learning.md).
+NOISY_PLACEMENT = 4
+
+
+def placement_for(agent: str, value, noise) -> int:
+    """The spots a planner searches from with ball in hand (option ``placement``): as given
+    (a whole number >= 0; 0 or 1: the straight-in rule), or None: ``NOISY_PLACEMENT`` under
+    noise, 0 without."""
+    if value is None:
+        return NOISY_PLACEMENT if is_noisy(noise) else 0
+    if isinstance(value, bool) or not isinstance(value, int) or value < 0:
+        raise ConfigError(
+            f"agent {agent!r} option 'placement' must be a whole number >= 0, not {shown(value)}"
+        )
+    return value
+
+
 def for_noise(config: SearchConfig, noise) -> SearchConfig:
     """``config`` for shots that meet ``noise``: under noise, the robust re-ranking
     (``NOISY_ROBUST`` where the config has none), since the best noise-free outcome is
@@ -92,8 +115,10 @@ class PlannerAgent(Agent):
         noisy_trials: bool = False,
         explore: float | None = None,
         value: str = "none",
+        placement: int = 0,
     ):
         self.explore = explore_for(explore, noise)
+        self.placement = placement  # spots searched with ball in hand (placement_for)
         self.value = load_value(value)
         self._valued = None  # the ValueEvaluator over the last base evaluator
         self.config = config
@@ -135,6 +160,35 @@ class PlannerAgent(Agent):
             self._valued = ValueEvaluator(base, self.value)
         return self._valued
 
+    def place(self, state, table, rng):
+        return run_steps(self.place_steps(state, table, rng))
+
+    def place_steps(self, state, table, rng):
+        """Ball in hand after the break: with ``placement`` K > 1, the K spots of
+        ``placement_spots`` whose positions the evaluator values highest (its best Q over
+        Omega(s): 2 V(s) - 1 with a run-out value, the best pot chance for mcts's heuristic),
+        each searched as a decision would be; the cue ball goes where the search values its
+        shot highest. Otherwise, and where fewer than two spots are free, ``Agent.place``."""
+        spots = placement_spots(state, table) if self.placement > 1 else np.zeros((0, 2))
+        if state.is_break or state.ball_on <= 0 or len(spots) < 2:
+            return Agent.place(self, state, table, rng)
+        balls = np.repeat(state.balls[None], len(spots), 0)
+        balls[:, 0] = spots
+        on = state.on_table.copy()
+        on[0] = True
+        game = NineBall(table, max_macros=self.max_macros)
+        roots = [game.root(b, on) for b in balls]
+        evaluator = self.search_evaluator(table)
+        best_q = yield from call(evaluator, "q", roots, [game.macros(r) for r in roots])
+        worth = np.array([float(np.max(q)) if len(q) else -np.inf for q in best_q])
+        best, best_value = None, -np.inf
+        for i in np.argsort(-worth, kind="stable")[: self.placement]:
+            placed = place_cue_ball(state, spots[i], table)
+            d, _ = yield from self.plan_steps(placed, table, rng)
+            if d.value > best_value:
+                best, best_value = spots[i], d.value
+        return best
+
     def choose_macro(self, d: Decision, game: NineBall, rng):
         """The macro to play: the planner's A*."""
         return d.macro
@@ -171,6 +225,7 @@ class MCTSAgent(PlannerAgent):
         sweep: bool = True,
         explore: float | None = None,
         value: str = "none",
+        placement: int | None = None,
     ):
         if sigma_deg is not None and (
             isinstance(sigma_deg, bool)
@@ -192,7 +247,16 @@ class MCTSAgent(PlannerAgent):
             # A sweep macro's policy is an exact shot found by simulation: try it as is.
             mean_first=sweep,
         )
-        super().__init__(config, noise, max_macros, sweep, noisy_trials, explore, value)
+        super().__init__(
+            config,
+            noise,
+            max_macros,
+            sweep,
+            noisy_trials,
+            explore,
+            value,
+            placement_for("mcts", placement, noise),
+        )
         sigma = sigma_deg if sigma_deg is not None else (0.3 if noisy else 0.1)
         self.evaluator = HeuristicEvaluator(sigma)
 

@@ -228,7 +228,11 @@ def play_run_steps(
         if state.ball_on < 0:
             break
         if state.ball_in_hand or not state.on_table[0]:
-            state = place_cue_ball(state, agent.place(state, table, rng), table)
+            if direct:
+                xy = agent.place(state, table, rng)
+            else:
+                xy = yield from agent.place_steps(state, table, rng)
+            state = place_cue_ball(state, xy, table)
         t, warm = time.perf_counter(), runtime.compile_seconds()
         if direct:
             dec = agent.decide(state, table, rng)
