@@ -131,10 +131,12 @@ def test_rl_without_a_checkpoint_plays_the_shipped_weights():
     assert agent.config.robust > 0 and agent.value is not None  # the shipped run-out value
     r = play_run(agent, 0, 3, "fastfiz")
     assert r.shots >= 1
-    # The record is of the default player: it replays its first games of the evaluation and
-    # the first two that the same player without halving played otherwise.
+    # The record is of the default player: it replays its first games of the evaluation, the
+    # first two that the same player without halving played otherwise and the first that it
+    # played otherwise with the straight-in placement (a game that began with ball in hand).
     ev, want = side["evaluation"], rows["rl (shipped)"]
     games = [0, 1, *_differing(want, rows["rl (shipped), no halving"])[:2]]
+    games += _differing(want, rows["rl (shipped), straight-in placement"])[:1]
     assert _replay("rl", ev, games) == [_outcome(want, g) for g in games]
 
 
