@@ -1,9 +1,21 @@
-"""Ball in hand: ``place_many`` (batched, used by the Gymnasium env) is ``Agent.place``."""
+"""Ball in hand: ``place_many`` (batched, used by the Gymnasium env) is ``Agent.place``; a
+planner under noise searches from several spots (``PlannerAgent.place_steps``)."""
 
 import numpy as np
+import pytest
 
-from ninepool_ti.agents.base import Agent, place_many
+from ninepool_ti.agents import NOISY_PLACEMENT, make_agent
+from ninepool_ti.agents.base import (
+    PLACEMENT_ANGLES,
+    PLACEMENT_BACKS,
+    Agent,
+    place_many,
+    placement_spots,
+)
+from ninepool_ti.errors import ConfigError
 from ninepool_ti.game import GameState, random_layouts
+from ninepool_ti.game.rules import valid_placement
+from ninepool_ti.game.runout import play_run, play_runs, random_break
 from ninepool_ti.physics import make_table
 
 
@@ -40,3 +52,84 @@ def test_place_many_chooses_what_agent_place_chooses():
             assert k in ring  # only the ringed states have no straight-in spot
             np.testing.assert_array_equal(want, table.head_spot)  # the fallback: head spot
     assert n_found == n - len(ring)
+
+
+# --- a planner's ball in hand: searched from several spots ------------------------------
+
+T = make_table("9ft")
+
+
+def _ball_in_hand_games(seed, n):
+    return [
+        g for g in range(40) if random_break(np.random.default_rng([seed, g]), T)[0].ball_in_hand
+    ][:n]
+
+
+def _ball_in_hand_state(seed=3018):
+    g = _ball_in_hand_games(seed, 1)[0]
+    return random_break(np.random.default_rng([seed, g]), T)[0]
+
+
+def test_placement_spots_are_legal_and_lie_behind_the_ball_on():
+    state = _ball_in_hand_state()
+    spots = placement_spots(state, T)
+    assert 2 <= len(spots) <= 6 * len(PLACEMENT_ANGLES) * len(PLACEMENT_BACKS)
+    R = 0.028575
+    o = state.balls[state.ball_on]
+    for xy in spots:
+        assert valid_placement(xy, state.balls, state.on_table, T, R)[0]
+        # 2R + a back distance from the ball on: on the ring of its ghost balls' distances.
+        d = np.linalg.norm(xy - o)
+        assert (
+            min(
+                abs(d - np.hypot(2 * R + b * np.cos(a), b * np.sin(a)))
+                for b in PLACEMENT_BACKS
+                for a in np.radians(PLACEMENT_ANGLES)
+            )
+            < 1e-9
+        )
+    # The straight-in rule's own spot family is among them (angle 0).
+    assert 0.0 in PLACEMENT_ANGLES
+
+
+def test_a_planner_places_where_its_search_values_the_shot_highest(monkeypatch):
+    state = _ball_in_hand_state()
+    agent = make_agent("mcts:max_steps=30,placement=3", noise="fastfiz")
+    seen = []
+    real = agent.plan_steps
+
+    def recording(placed, table, rng):
+        d, game = yield from real(placed, table, rng)
+        seen.append((placed.balls[0].copy(), d.value))
+        return d, game
+
+    monkeypatch.setattr(agent, "plan_steps", recording)
+    xy = agent.place(state, T, np.random.default_rng(0))
+    assert len(seen) == 3  # the three spots its evaluator valued highest, each searched
+    spots = placement_spots(state, T)
+    for where, _ in seen:
+        assert np.min(np.abs(spots - where).sum(1)) == 0  # each one of placement_spots
+    best = max(seen, key=lambda s: s[1])[0]
+    np.testing.assert_array_equal(xy, best)
+    # placement=0 (and without noise, by default) is the straight-in rule of Agent.place.
+    rule = Agent().place(state, T, None)
+    for spec, noise in (("mcts:placement=0", "fastfiz"), ("mcts", None)):
+        np.testing.assert_array_equal(make_agent(spec, noise=noise).place(state, T, None), rule)
+    assert make_agent("mcts", noise="fastfiz").placement == NOISY_PLACEMENT
+    assert make_agent("rl", noise="fastfiz").placement == NOISY_PLACEMENT
+
+
+def test_placement_is_a_whole_number():
+    for bad in ("-1", "1.5", "true"):
+        with pytest.raises(ConfigError, match="option 'placement' must be a whole number"):
+            make_agent(f"mcts:placement={bad}", noise="fastfiz")
+
+
+def test_planned_ball_in_hand_side_by_side_plays_the_games_one_by_one():
+    agent = make_agent("mcts:max_steps=30,placement=3", noise="fastfiz")
+    games = _ball_in_hand_games(4, 3)
+    alone = [play_run(agent, g, 4, "fastfiz", T) for g in games]
+    together = play_runs(agent, games, 4, "fastfiz", T, side_by_side=3)
+    assert [(r.run_out, r.pocketed, r.shots) for r in alone] == [
+        (r.run_out, r.pocketed, r.shots) for r in together
+    ]
