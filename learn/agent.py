@@ -203,9 +203,10 @@ class RLAgent(PlannerAgent):
 def mcts_like(cfg) -> MCTSAgent:
     """The mcts baseline for a training config's rl (``RLAgent.from_config``): under its
     self-play noise, with its search's halving of the noisy replays (mcts's own default
-    halves), so that the two differ in what rl learned and its budget, not in how the replays
-    are spent."""
+    halves) and the straight-in rule for ball in hand (as self-play places), so that the two
+    differ in what rl learned and its budget, not in how the replays are spent or where the cue
+    ball is put."""
     noise = cfg.selfplay.noise
     if not is_noisy(noise):
         return MCTSAgent()
-    return MCTSAgent(noise=noise, robust_halving=cfg.search.robust_halving)
+    return MCTSAgent(noise=noise, robust_halving=cfg.search.robust_halving, placement=0)

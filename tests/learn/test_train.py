@@ -298,7 +298,8 @@ def test_the_runs_mcts_baseline_halves_its_replays_as_the_runs_search_does(
     tmp_path, monkeypatch, halving
 ):
     """train.compare_mcts: mcts on the same games, with the config's robust_halving (mcts's
-    own default under noise would halve where cpu.yaml's rl does not)."""
+    own default under noise would halve where cpu.yaml's rl does not) and the straight-in rule
+    for ball in hand (mcts's own default under noise searches it; the run's rl does not)."""
     import learn.run
 
     made = []
@@ -317,6 +318,7 @@ def test_the_runs_mcts_baseline_halves_its_replays_as_the_runs_search_does(
     (mcts,) = made
     assert mcts.name == "mcts" and mcts.game_noise is not None
     assert mcts.config.robust_halving == halving
+    assert mcts.placement == 0  # placed as the run's rl places (self-play's straight-in rule)
     assert "mcts" in json.loads((tmp_path / "r" / "eval_final.json").read_text())
     assert s["eval"]["games"] == 1
 
