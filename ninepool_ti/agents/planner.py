@@ -179,8 +179,8 @@ class PlannerAgent(Agent):
         game = NineBall(table, max_macros=self.max_macros)
         roots = [game.root(b, on) for b in balls]
         evaluator = self.search_evaluator(table)
-        best_q = yield from call(evaluator, "q", roots, [game.macros(r) for r in roots])
-        worth = np.array([float(np.max(q)) if len(q) else -np.inf for q in best_q])
+        qs = yield from call(evaluator, "q", roots, [game.macros(r) for r in roots])
+        worth = np.array([float(np.max(q)) if len(q) else -np.inf for q in qs])
         best, best_value = None, -np.inf
         for i in np.argsort(-worth, kind="stable")[: self.placement]:
             placed = place_cue_ball(state, spots[i], table)
