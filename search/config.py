@@ -103,10 +103,8 @@ class SearchConfig:
             raise ValueError(f"gamma must be in [0, 1], got {self.gamma}")
         if self.max_steps < 0:
             raise ValueError(f"max_steps must be >= 0, got {self.max_steps}")
-        if not (self.t_multiplier >= 0 and math.isfinite(self.t_multiplier)):
-            raise ValueError(f"t_multiplier must be finite and >= 0, got {self.t_multiplier}")
-        if not math.isfinite(self.q_star_init):
-            raise ValueError("q_star_init must be finite")
+        if self.t_multiplier < 0:  # finite, as every number field (_check_types)
+            raise ValueError(f"t_multiplier must be >= 0, got {self.t_multiplier}")
         if self.batch_size < 1:
             raise ValueError(f"batch_size must be >= 1, got {self.batch_size}")
         if self.max_trials is not None and self.max_trials < 1:

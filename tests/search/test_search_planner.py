@@ -365,6 +365,10 @@ def test_numpy_numbers_and_flags_are_taken():
         SearchConfig(max_steps=float("inf"))
     with pytest.raises(ValueError, match="t_multiplier must be finite"):
         SearchConfig(t_multiplier=float("nan"))
+    with pytest.raises(ValueError, match="q_star_init must be finite"):
+        SearchConfig(q_star_init=float("-inf"))
+    with pytest.raises(ValueError, match="t_multiplier must be >= 0"):
+        SearchConfig(t_multiplier=-1.0)
 
 
 def test_misused_entry_points_say_what_they_take():
