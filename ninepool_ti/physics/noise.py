@@ -122,7 +122,9 @@ def _scale(text: str) -> float:
     except ValueError:
         s = math.nan
     if not (math.isfinite(s) and 0.0 <= s <= SCALE_MAX) or text != text.strip():
-        raise ConfigError(f"noise scale must be a number in [0, {SCALE_MAX:g}], not {text[:40]!r}")
+        raise ConfigError(f"noise scale must be a number in (0, {SCALE_MAX:g}], not {text[:40]!r}")
+    if s == 0.0:  # zero spreads, yet a model: the planners would play by their noisy defaults
+        raise ConfigError(f"noise scale 0 is no noise: give none, not fastfiz*{text[:40]}")
     return s
 
 

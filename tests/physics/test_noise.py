@@ -49,8 +49,16 @@ def test_no_noise_takes_no_scale(spec):
         get_noise(spec)
 
 
-def test_a_scale_of_zero_or_the_maximum_is_a_model():
-    assert not get_noise("fastfiz*0").sigmas.any()
+@pytest.mark.parametrize("spec", ["fastfiz*0", "fastfiz*0.0", "fastfiz*-0"])
+def test_a_scale_of_zero_is_refused(spec):
+    # A model of zero spreads counted as noise: the planners switched on their noisy defaults
+    # (wider spread, halving, searched placement) for exact shots.
+    with pytest.raises(ConfigError, match="is no noise: give none"):
+        get_noise(spec)
+
+
+def test_a_small_scale_or_the_maximum_is_a_model():
+    assert np.allclose(get_noise("fastfiz*0.001").sigmas, 0.001 * FASTFIZ.sigmas)
     top = get_noise(f"fastfiz*{SCALE_MAX:g}")
     assert np.allclose(top.sigmas, SCALE_MAX * FASTFIZ.sigmas)
     act = top.apply(np.array([[1.0, 0.0, 0.0, 0.0, 0.0]] * 64), seed=3)
