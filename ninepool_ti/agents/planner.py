@@ -235,6 +235,10 @@ class MCTSAgent(PlannerAgent):
             raise ConfigError(
                 f"agent 'mcts' option 'sigma_deg' must be a number above 0, not {sigma_deg!r}"
             )
+        if isinstance(max_macros, bool) or not isinstance(max_macros, int) or max_macros < 1:
+            raise ConfigError(
+                f"agent 'mcts' option 'max_macros' must be a whole number >= 1, not {max_macros!r}"
+            )
         noisy = is_noisy(noise)
         # Under execution noise the search ranks its best candidates by replays under noise.
         config = SearchConfig(
