@@ -30,7 +30,7 @@ import os
 import socket
 
 from learn import config as C
-from learn.run import Run, finish, loop
+from learn.run import Run, finish, loop, nothing_left, read_saved
 from learn.selfplay import Worker
 from ninepool_ti import ConfigError
 
@@ -128,7 +128,7 @@ def _classes():
     class Learner:
         def __init__(self, cfg_dict, run_dir, resume, restarts):
             cfg = C.from_dict(cfg_dict, "ray learner")
-            self.run = Run(cfg, run_dir, resume)
+            self.run = Run(cfg, run_dir, resume)  # a finished run: refused by train_ray
             self.sp = RaySelfPlay(cfg, self.run.net)
             self.restarts = restarts
 
@@ -316,6 +316,8 @@ def train_ray(cfg, run_dir, resume, progress, final_eval, on_iteration):
     """``learn.train.train`` on the ray backend (same arguments, same summary)."""
     if resume and not os.path.exists(os.path.join(run_dir, "ckpt.pt")):
         raise ConfigError(f"--resume: no checkpoint in {run_dir}")  # before any actor starts
+    if resume:  # a finished run: refused here, where the error is one line
+        nothing_left(read_saved(run_dir)["extra"]["counters"]["iteration"], cfg, run_dir)
     t = RayTrainer(cfg, run_dir, resume)
     iteration, _, _ = t.call("counters")
     loop(cfg, iteration, lambda: t.call("iterate"), progress, on_iteration, t)

@@ -88,7 +88,17 @@ class Run:
 
     ``log(message)`` receives what a resume did to the logs (default: one line on stderr)."""
 
-    def __init__(self, cfg: C.TrainConfig, run_dir: str, resume: bool = False, log=_say):
+    def __init__(
+        self,
+        cfg: C.TrainConfig,
+        run_dir: str,
+        resume: bool = False,
+        log=_say,
+        refuse_done: bool = False,
+    ):
+        # refuse_done: a resume of a run that has all its iterations is refused (``train``'s,
+        # the user's resume); not where a run is loaded to be read or a learner restarted.
+        self.refuse_done = refuse_done
         self.cfg = cfg
         self.dir = run_dir
         self.log = log
@@ -175,6 +185,8 @@ class Run:
             c["run_outs"],
             c["wall"],
         )
+        if self.refuse_done:
+            nothing_left(self.iteration, self.cfg, self.dir)
         self.saved = self.iteration
         self.init = ck["extra"].get("init")
         self.config_changes = list(ck["extra"].get("config_changes", []))
@@ -370,6 +382,16 @@ def _parse_rows(path: str, data: bytes) -> list:
                 msg = f"{path}: line {i + 1} is not a JSON row; the log is damaged"
                 raise ConfigError(msg) from None
     return rows
+
+
+def nothing_left(iteration: int, cfg: C.TrainConfig, run_dir: str):
+    """Refuses a resume of a run that has done ``train.iterations`` already: it would train
+    nothing, yet print its totals as if it had (before anything in the run is touched)."""
+    if iteration >= cfg.train.iterations:
+        raise ConfigError(
+            f"--resume: {run_dir} has run {iteration} iterations and train.iterations is "
+            f"{cfg.train.iterations}: nothing left to train; give --iterations above {iteration}"
+        )
 
 
 def read_saved(run_dir: str, map_location="cpu") -> dict:

@@ -27,7 +27,7 @@ def train(
     (local backend) or the ``ray_backend.RayTrainer`` (ray backend)."""
     if cfg.train.backend == "ray":
         return train_ray(cfg, run_dir, resume, progress, final_eval, on_iteration)
-    run = Run(cfg, run_dir, resume)
+    run = Run(cfg, run_dir, resume, refuse_done=True)
     sp = SelfPlay(cfg, run.net)
     if cfg.train.async_updates:
         run.updates = AsyncUpdates(run)

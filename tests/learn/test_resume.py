@@ -420,3 +420,13 @@ def test_the_train_help_lists_the_shipped_configs(tmp_path, monkeypatch, capsys)
     with pytest.raises(SystemExit):
         main(["train", "--help"])
     assert "cpu, finetune, paper, reference, smoke" in " ".join(capsys.readouterr().out.split())
+
+
+@pytest.mark.parametrize("more", [[], ["--iterations", "2"], ["--iterations", "1"]])
+def test_a_resume_with_nothing_left_to_train_is_refused_untouched(run2, capsys, more):
+    # It exited 0 and printed the run's totals as if it had trained ("2 iterations, ... in 5 s").
+    before = {f: (run2 / f).read_bytes() for f in os.listdir(run2) if (run2 / f).is_file()}
+    assert _cli("--run-dir", str(run2), "--resume", *more) == 2
+    line = _one_line(capsys.readouterr().err)
+    assert "has run 2 iterations" in line and "nothing left to train" in line
+    assert {f: (run2 / f).read_bytes() for f in os.listdir(run2) if (run2 / f).is_file()} == before
