@@ -88,7 +88,8 @@ def main():
         default=1,
         metavar="B",
         help="play B games at a time, their searches' calls merged (ninepool_ti.game.play_runs):"
-        " the same games; ms/decision is then wall time over decisions (default 1)",
+        " the same games; ms/decision is then wall time over decisions, compilation left"
+        " out (default 1)",
     )
     ap.add_argument(
         "--labels",

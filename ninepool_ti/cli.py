@@ -78,6 +78,7 @@ __all__ = ["main", "build_parser", "command", "write_json_atomic"]
 TRACE_STEP = 0.02  # s: --trace-step's default
 TRACE_STEP_MIN = 1e-3  # s: --trace-step below a millisecond only makes files larger
 SCALE_RANGE = (50.0, 2000.0)  # render --scale, pixels per metre: 2000 makes 2940 x 5480 px
+SCALE_DEFAULT = 300.0
 FPS_MAX = 120
 FPS_DEFAULT = 20
 
@@ -139,12 +140,17 @@ def _noise(name, option="noise"):
 
 def _make_agent(args):
     """The agent of ``--agent`` (a name or ``name:key=value,...``), with ``--noise`` for the
-    planners and ``--checkpoint`` for rl unless the spec sets them."""
+    planners and ``--checkpoint`` for rl (refused where the spec names one too)."""
     kw = {"checkpoint": args.checkpoint} if args.checkpoint else {}
-    name = parse_spec(args.agent)[0]
+    name, options = parse_spec(args.agent)
     if args.checkpoint and not takes(name, "checkpoint"):
         raise InputError(
             f"applies to --agent rl only (agent {name!r} plays without weights)",
+            field="--checkpoint",
+        )
+    if args.checkpoint and "checkpoint" in options:
+        raise InputError(
+            f"given twice: --agent {args.agent[:80]!r} names a checkpoint too; keep one",
             field="--checkpoint",
         )
     return make_agent(args.agent, noise=args.noise, **kw)
@@ -170,18 +176,22 @@ def cmd_eval(args) -> int:
         agent_name=args.agent,
         side_by_side=_side_by_side(args),
     )
+    if args.checkpoint:  # what was evaluated, where the spec does not say it
+        summary["checkpoint"] = args.checkpoint
+    summary["command"] = "ninepool " + " ".join(args.argv)
     with Outputs() as out:  # the JSON and its PNG, both or neither
         if args.json:
             write_json(out.path(args.json), summary)
         if png:
             plot_hist([summary], out.path(png))
     lo, hi = summary["run_out_ci95"]
+    written = [f for f in (args.json, png) if f]
+    weights = f" --checkpoint {args.checkpoint}" if args.checkpoint else ""
     print(
-        f"{args.agent} ({args.noise}): run-out {summary['run_out_rate']:.1%} "
+        f"{args.agent}{weights} ({args.noise}): run-out {summary['run_out_rate']:.1%} "
         f"[{lo:.1%}, {hi:.1%}] over {args.games} games; hist {summary['consecutive_hist']}; "
         f"{summary['mean_decision_s'] * 1e3:.0f} ms/decision"
-        + (f"; wrote {args.json}" if args.json else "")
-        + (f", {png}" if png else "")
+        + (f"; wrote {', '.join(written)}" if written else "")
     )
     return 0
 
@@ -260,6 +270,11 @@ def cmd_features(args) -> int:
 
 def cmd_render(args) -> int:
     check_output(args.output, "--output", (".png",) + HTML_SUFFIXES)
+    if args.scale is not None and os.path.splitext(args.output)[1].lower() in HTML_SUFFIXES:
+        raise InputError(  # the page scales to its window
+            f"applies to a PNG only, not to a replay page ({args.output}): drop it",
+            field="--scale",
+        )
     batch = load_shots(args.input, args.table)
     if args.shot not in batch.ids:
         ids = ", ".join(map(repr, batch.ids[:8])) + (", ..." if len(batch.ids) > 8 else "")
@@ -281,7 +296,8 @@ def cmd_render(args) -> int:
             title += f" ({played})" if is_noisy(batch.noise) else ""
             write_shot_page(one.balls, one.on_table, res, out.path(args.output), args.shot, title)
         else:
-            pic = shot_picture(one.balls, one.on_table, res, 0, title, args.scale)
+            scale = SCALE_DEFAULT if args.scale is None else args.scale
+            pic = shot_picture(one.balls, one.on_table, res, 0, title, scale)
             if is_noisy(batch.noise):
                 pic.text(played, row=1)
             pic.save(out.path(args.output))
@@ -412,8 +428,9 @@ def add_render(sub) -> None:
     r.add_argument(
         "--scale",
         type=_number_in(*SCALE_RANGE, "pixels per metre"),
-        default=300.0,
-        help=f"pixels per metre (300; {SCALE_RANGE[0]:g} to {SCALE_RANGE[1]:g})",
+        default=None,
+        help=f"PNG only: pixels per metre ({SCALE_DEFAULT:g}; "
+        f"{SCALE_RANGE[0]:g} to {SCALE_RANGE[1]:g})",
     )
 
 
@@ -439,7 +456,8 @@ def add_eval(sub) -> None:
         default=1,
         metavar="B",
         help="play B games at a time, their searches' simulations and network passes merged "
-        "(faster; the same games; ms/decision is then wall time over decisions) (1)",
+        "(faster; the same games; ms/decision is then wall time over decisions, "
+        "compilation left out) (1)",
     )
     e.add_argument(
         "--seed",

@@ -17,7 +17,7 @@ process (``physics.runtime.compile_seconds``), so ``mean_decision_s`` is the ste
 ``play_runs`` (and ``evaluate(..., side_by_side=B)``) play B games side by side, each game's
 search calls merged with the others' (``search.run_batch``): the same games, the same
 outcomes where the agent's evaluator is exact (``mcts``, the shipped ``rl``); a decision's time
-is then the batch's wall time over its decisions.
+is then the batch's wall time over its decisions, compilation left out.
 """
 
 from __future__ import annotations
@@ -186,9 +186,11 @@ def play_runs(
     """``play_run`` for each game of ``games``, ``side_by_side`` of them at a time with their
     searches' calls merged (``search.run_batch``): [GameResult] in the order of ``games``.
     ``on_shot(game, state, decision, record)`` sees every shot, ``on_game(result)`` every
-    finished game. Each decision's time is the wall time over all decisions."""
+    finished game. Each decision's time is the wall time over all decisions, the kernels'
+    compilation left out (as ``play_run`` leaves it out); the breaks' and the shots' own
+    simulations, merged with the searches', stay in."""
     table = table or make_table("9ft")  # one table: games on it share their launches
-    t = time.perf_counter()
+    t, warm = time.perf_counter(), runtime.compile_seconds()
 
     def one(g):
         shot = None if on_shot is None else (lambda s, d, r, g=g: on_shot(g, s, d, r))
@@ -199,7 +201,8 @@ def play_runs(
 
     results = run_batch((one(g) for g in games), window=max(1, int(side_by_side)))
     decisions = sum(len(r.decision_s) for r in results)
-    per = (time.perf_counter() - t) / decisions if decisions else 0.0
+    wall = time.perf_counter() - t - (runtime.compile_seconds() - warm)
+    per = max(0.0, wall) / decisions if decisions else 0.0
     for r in results:
         r.decision_s = [per] * len(r.decision_s)
     return results
@@ -325,6 +328,7 @@ def evaluate(
         "games": games,
         "noise": noise or "none",
         "seed": seed,
+        "table": table.name,
         "run_out_rate": runs / games if games else 0.0,
         "run_out_ci95": wilson(runs, games),
         "consecutive_hist": hist.tolist(),

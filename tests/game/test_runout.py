@@ -49,14 +49,16 @@ def test_eval_cli_writes_json_and_png(tmp_path):
         "games",
         "noise",
         "seed",
+        "table",
         "run_out_rate",
         "run_out_ci95",
         "consecutive_hist",
         "shots",
         "truncated_shots",
         "mean_decision_s",
+        "command",
     }
-    assert d["truncated_shots"] == 0
+    assert d["truncated_shots"] == 0 and d["table"] == "9ft"
     assert (tmp_path / "ev.png").stat().st_size > 1000
     assert main(["eval", "--agent", "nobody", "--games", "1", "--quiet"]) == 2
 
