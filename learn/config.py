@@ -436,8 +436,13 @@ def apply_overrides(d: dict, overrides, source: str = "config") -> dict:
     for item in overrides:
         key, sep, value = item.partition("=")
         sec, dot, name = key.partition(".")
+        if sep and not value.strip():
+            raise ConfigError(f"--set {item}: no value after '='")
+        if sep and key == "name":  # the run's name, the one top-level key
+            d["name"] = value
+            continue
         if not sep or not dot or not sec or not name:
-            raise ConfigError(f"--set wants section.key=value, not {item!r}")
+            raise ConfigError(f"--set wants section.key=value (or name=NAME), not {item!r}")
         if not isinstance(d.get(sec, {}), dict):
             raise ConfigError(f"{source}: section {sec!r} must be a mapping")
         try:

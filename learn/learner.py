@@ -361,7 +361,11 @@ def read_checkpoint(path, map_location="cpu") -> dict:
     try:
         payload = torch.load(io.BytesIO(body), map_location=map_location, weights_only=False)
     except Exception as e:  # a file from before checksums, damaged: torch says how
-        raise ConfigError(f"cannot read checkpoint {path}: {type(e).__name__}") from None
+        why = (str(e).strip().splitlines() or [""])[0].split(". ")[0][:160]  # its first sentence
+        raise ConfigError(
+            f"cannot read checkpoint {path} (damaged?): {type(e).__name__}"
+            + (f": {why}" if why else "")
+        ) from None
     if not isinstance(payload, dict) or payload.get("format") != CHECKPOINT_FORMAT:
         raise ConfigError(f"{path} is not a {CHECKPOINT_FORMAT} checkpoint")
     return payload

@@ -309,6 +309,9 @@ def _no_work(*a, **kw):
         (["--set", "selfplay.noise=fastfiz*-1"], "selfplay.noise: noise scale must be a number in"),
         (["--set", "net.height=100"], "net.height must be 125"),
         (["--set", "train.threads=two"], "train.threads must be a whole number, got 'two'"),
+        (["--set", "train.iterations="], "--set train.iterations=: no value after '='"),
+        (["--set", "name="], "--set name=: no value after '='"),
+        (["--set", "seed=3"], "wants section.key=value (or name=NAME), not 'seed=3'"),
         (["--iterations", "-3"], "--iterations must be 1 or more, not -3"),
         (["--iterations", "0"], "--iterations must be 1 or more, not 0"),
         (["--time-budget", "-5"], "--time-budget must be 0 (none) or more seconds, not -5"),
@@ -430,3 +433,20 @@ def test_a_resume_with_nothing_left_to_train_is_refused_untouched(run2, capsys, 
     line = _one_line(capsys.readouterr().err)
     assert "has run 2 iterations" in line and "nothing left to train" in line
     assert {f: (run2 / f).read_bytes() for f in os.listdir(run2) if (run2 / f).is_file()} == before
+
+
+def test_set_name_renames_the_run_and_may_change_on_resume():
+    # --help lists name among the keys a resume may change, yet --set refused it.
+    assert C.apply_overrides({"name": "a"}, ["name=b c"])["name"] == "b c"
+    assert "name" in C.RESUMABLE
+
+
+def test_a_torn_checkpoint_of_before_checksums_says_what_torch_found(tmp_path):
+    whole = tmp_path / "whole.pt"
+    torch.save({"format": "x", "w": torch.zeros(1000)}, whole)
+    torn = tmp_path / "torn.pt"
+    torn.write_bytes(whole.read_bytes()[:600])  # a zip file (PK) cut short
+    with pytest.raises(
+        ConfigError, match=r"cannot read checkpoint .*torn.pt \(damaged\?\): \w+: .+"
+    ):
+        read_checkpoint(str(torn))
