@@ -156,6 +156,11 @@ def _make_agent(args):
     return make_agent(args.agent, noise=args.noise, **kw)
 
 
+def _games(n: int) -> str:
+    """ "1 game", "5 games"."""
+    return f"{n} game{'' if n == 1 else 's'}"
+
+
 def cmd_eval(args) -> int:
     # Every output is checked before the first game: a bad path must not cost the games.
     if args.json:
@@ -189,7 +194,7 @@ def cmd_eval(args) -> int:
     weights = f" --checkpoint {args.checkpoint}" if args.checkpoint else ""
     print(
         f"{args.agent}{weights} ({args.noise}): run-out {summary['run_out_rate']:.1%} "
-        f"[{lo:.1%}, {hi:.1%}] over {args.games} games; hist {summary['consecutive_hist']}; "
+        f"[{lo:.1%}, {hi:.1%}] over {_games(args.games)}; hist {summary['consecutive_hist']}; "
         f"{summary['mean_decision_s'] * 1e3:.0f} ms/decision"
         + (f"; wrote {', '.join(written)}" if written else "")
     )
@@ -254,11 +259,11 @@ def cmd_features(args) -> int:
         batch = parse_shots({"table": doc.get("table", "9ft"), "shots": [shot]})
         table = make_table(batch.table)
         validate(batch.balls, batch.on_table, batch.actions, table, DEFAULT, ["state"])
-    except InputError as e:
-        raise e.in_file(args.state) from None
+    except InputError as e:  # the state file, not a shot of one: no shot id
+        raise InputError(e.message, None, e.field, e.source or args.state) from None
     om = macros(batch.balls[0], batch.on_table[0], table)
     if not om:
-        raise InputError("no object ball on the table", "state", "balls", args.state)
+        raise InputError("no object ball on the table", None, "balls", args.state)
     k = args.macro
     if not 0 <= k < len(om):
         raise InputError(f"must be in 0..{len(om) - 1} for this state", field="--macro")
@@ -355,7 +360,7 @@ def cmd_fit_value(args) -> int:
         provenance["searched_with_value"] = agent.value.record()
     write_json_atomic(args.out, value.RunOutValue(value.fit(X, y), provenance).record())
     print(
-        f"{args.agent} ({args.noise}): run-out {run_out:.1%} over {args.games} games; "
+        f"{args.agent} ({args.noise}): run-out {run_out:.1%} over {_games(args.games)}; "
         f"V fitted to {len(y)} positions ({y.mean():.1%} of them ran out); wrote {args.out}"
     )
     return 0

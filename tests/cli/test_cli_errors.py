@@ -581,6 +581,7 @@ def test_features_state_faults_name_the_file(tmp_path, capsys):
         )
         line = one_line(capsys)
         assert "s.json" in line and says in line, line
+        assert "shot" not in line, line  # a state file holds no shots
     assert not (tmp_path / "o.png").exists()
 
 

@@ -44,6 +44,7 @@ def test_eval_records_the_table_the_checkpoint_and_the_command(tmp_path, capsys)
     assert out["command"] == "ninepool " + " ".join(full)
     said = capsys.readouterr().out
     assert said.startswith(f"rl:max_steps=8 --checkpoint {weights} (none): run-out ")
+    assert " over 1 game; " in said  # not "1 games"
 
 
 def test_eval_says_it_wrote_a_picture_given_alone(tmp_path, capsys):
