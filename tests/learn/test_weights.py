@@ -144,7 +144,8 @@ def test_the_untrained_baseline_is_the_shipped_net_freshly_initialised_and_repla
     tmp_path,
 ):
     # python -m learn.weights SHIPPED OUT --untrained 0: the row "rl (untrained)" of the
-    # evaluation record (docs/learning.md: trained against untrained, both with the value).
+    # evaluation record (docs/learning.md: trained against untrained, both with the value),
+    # and with --q-head prior the row of nothing learned.
     from ninepool_ti.agents import make_agent
 
     out = tmp_path / "untrained.pt"
@@ -163,6 +164,15 @@ def test_the_untrained_baseline_is_the_shipped_net_freshly_initialised_and_repla
     assert agent.value is not None  # loaded from a file under noise: the run-out value
     games = [0, 1, *_differing(want, rows["rl (shipped)"])[:1]]
     assert _replay(f"rl:checkpoint={out}", ev, games) == [_outcome(want, g) for g in games]
+    # Nothing learned: the same fresh net with its Q head at zero (Q the heuristic prior) and
+    # no run-out value, the record's row that shows what the learned parts add.
+    bare = tmp_path / "bare.pt"
+    assert weights.main([weights.DEFAULT, str(bare), "--untrained", "0", "--q-head", "prior"]) == 0
+    want = rows["rl (nothing learned: untrained net, prior Q, no value)"]
+    assert want["spec"] == "rl:checkpoint=UNTRAINED_PRIOR.pt,value=none"
+    games = [0, *_differing(want, rows["rl (shipped)"])[:1], *_differing(want, rows["mcts"])[:1]]
+    spec = f"rl:checkpoint={bare},value=none"
+    assert _replay(spec, ev, games) == [_outcome(want, g) for g in games]
     with pytest.raises(SystemExit):
         weights.main([weights.DEFAULT, str(out), "--untrained", "x"])
     assert weights.main([weights.DEFAULT, str(tmp_path / "n.pt"), "--untrained", "-1"]) == 2
