@@ -163,8 +163,10 @@ def _games(n: int) -> str:
 
 def cmd_eval(args) -> int:
     # Every output is checked before the first game: a bad path must not cost the games.
-    if args.json:
+    if args.json is not None:  # "" too: refused, not taken for no file
         check_output(args.json, "--json", (".json",))
+    if args.png is not None:
+        check_output(args.png, "--png", (".png",))
     png = args.png or (os.path.splitext(args.json)[0] + ".png" if args.json else None)
     if png:
         check_output(png, "--png" if args.png else "--json", (".png",))

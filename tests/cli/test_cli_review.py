@@ -90,3 +90,12 @@ def test_side_by_side_time_leaves_the_compilation_out(monkeypatch):
     res = runout.play_runs(agent, [0, 1], 3, side_by_side=2)
     assert [r.run_out for r in res] == [r.run_out for r in real]
     assert all(t == 0.0 for r in res for t in r.decision_s)
+
+
+@pytest.mark.parametrize("flag", ["--json", "--png"])
+def test_an_empty_output_name_is_refused_not_taken_for_none(monkeypatch, capsys, flag):
+    # --json "" ran the games and wrote nothing, without a word.
+    monkeypatch.setattr(runout, "play_run", lambda *a, **kw: pytest.fail("played"))
+    assert main(["eval", "--games", "1", "--quiet", flag, ""]) == 2
+    line = one_line(capsys)
+    assert flag in line and "needs a file name" in line
