@@ -42,7 +42,8 @@ def add_train(sub) -> None:
         "--set",
         action="append",
         metavar="SECTION.KEY=VALUE",
-        help="override a config value, e.g. --set selfplay.noise=fastfiz (repeatable)",
+        help="override a config value, e.g. --set selfplay.noise=fastfiz, or the run's name with "
+        "--set name=NAME (repeatable)",
     )
     t.add_argument(
         "--fresh",
