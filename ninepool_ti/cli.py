@@ -165,11 +165,11 @@ def cmd_eval(args) -> int:
     # Every output is checked before the first game: a bad path must not cost the games.
     if args.json is not None:  # "" too: refused, not taken for no file
         check_output(args.json, "--json", (".json",))
-    if args.png is not None:
-        check_output(args.png, "--png", (".png",))
-    png = args.png or (os.path.splitext(args.json)[0] + ".png" if args.json else None)
-    if png:
-        check_output(png, "--png" if args.png else "--json", (".png",))
+    png = args.png
+    if png is None and args.json:  # the plot beside the JSON
+        png = os.path.splitext(args.json)[0] + ".png"
+    if png is not None:
+        check_output(png, "--png" if args.png is not None else "--json", (".png",))
     _noise(args.noise, "--noise")
     _set_arch(args)
     agent = _make_agent(args)
