@@ -13,7 +13,10 @@ An agent is a registered name, optionally with options (``ninepool_ti.agents.par
 The first agent is compared with each of the others: the games only one of them ran out
 (exact McNemar) and the ratio of their run-out rates with a paired bootstrap interval (games
 resampled together). Prints a table, writes JSON (per-game outcomes included) and, with
-``--png``, the paper's Fig. 6: the distribution of balls pocketed in a row, agents side by side.
+``--png``, the paper's Fig. 6: the distribution of balls pocketed in a row, agents side by side;
+with ``--continuation``, position play stage by stage: of the games with k balls down in a row,
+the share that pocketed more (the first stage is the shot the break leaves, later ones the
+shots the player's own previous shot left).
 
     python benchmarks/compare_agents.py --agents rl mcts greedy --games 1000 --seed 2026 \\
         --json compare.json --png compare.png
@@ -58,18 +61,16 @@ def ratio_ci(a, b, draws: int = 4000, seed: int = 0):
     return float(point), (float(lo), float(hi))
 
 
-def fig6(rows, games: int, noise: str, title: str, path: str) -> None:
-    """The paper's Fig. 6 for the compared agents, drawn by ``ninepool_ti.io.plots.plot_hist``
-    (the figure ``eval`` and training draw): balls pocketed in a row, run-outs last."""
-    from ninepool_ti.io.plots import plot_hist
-
-    summaries = []
+def summaries(rows, games: int, noise: str) -> list:
+    """The agent rows as ``ninepool eval`` summarises a player (``ninepool_ti.io.plots`` draws
+    those): each with its Fig. 6 histogram, balls pocketed in a row, run-outs last."""
+    out = []
     for r in rows:
         hist = np.zeros(10, np.int64)
-        for pocketed, out in zip(r["pocketed"], r["run_out"]):
-            hist[9 if out else min(pocketed, 8)] += 1  # as game.runout.evaluate bins them
-        summaries.append(dict(r, consecutive_hist=hist.tolist(), noise=noise, games=games))
-    plot_hist(summaries, path, title=title)
+        for pocketed, ran_out in zip(r["pocketed"], r["run_out"]):
+            hist[9 if ran_out else min(pocketed, 8)] += 1  # as game.runout.evaluate bins them
+        out.append(dict(r, consecutive_hist=hist.tolist(), noise=noise, games=games))
+    return out
 
 
 def main():
@@ -82,6 +83,12 @@ def main():
     ap.add_argument("--noise", default="fastfiz", help="none, fastfiz, fastfiz*0.5")
     ap.add_argument("--json")
     ap.add_argument("--png", help="the Fig. 6 distribution of balls in a row")
+    ap.add_argument(
+        "--continuation",
+        metavar="PNG",
+        help="position play stage by stage: the share of games with k balls down in a row that"
+        " pocketed more or ran out, with 95%% intervals",
+    )
     ap.add_argument(
         "--side-by-side",
         type=int,
@@ -258,14 +265,15 @@ def report(args, rows) -> None:
             "paired_tests": tests,
         },
     )
-    if args.png:
-        fig6(
-            rows,
-            args.games,
-            args.noise,
-            f"{args.games} paired games, seed {args.seed}, noise {args.noise}",
-            args.png,
-        )
+    if args.png or args.continuation:
+        from ninepool_ti.io.plots import plot_continuation, plot_hist
+
+        drawn = summaries(rows, args.games, args.noise)
+        games = f"{args.games} paired games, seed {args.seed}, noise {args.noise}"
+        if args.png:
+            plot_hist(drawn, args.png, title=games)
+        if args.continuation:
+            plot_continuation(drawn, args.continuation, title=f"Position play: {games}")
 
 
 if __name__ == "__main__":

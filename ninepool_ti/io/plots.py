@@ -4,6 +4,8 @@ from __future__ import annotations
 
 import numpy as np
 
+from ninepool_ti.game.runout import wilson
+
 
 def plot_hist(summaries: list, path: str, title: str | None = None):
     """The paper's Fig. 6: distribution of balls pocketed in a row, one bar group per agent.
@@ -31,6 +33,59 @@ def plot_hist(summaries: list, path: str, title: str | None = None):
     ax.set_ylabel("share of games")
     ax.set_title(title or "Run-out protocol")
     ax.legend(fontsize=8, loc="upper center", bbox_to_anchor=(0.5, -0.2), frameon=False)
+    fig.tight_layout()
+    fig.savefig(path)
+    plt.close(fig)
+    return path
+
+
+def continuation(hist) -> tuple:
+    """Position play stage by stage, from a Fig. 6 histogram (``consecutive_hist``: games that
+    ended with k object balls pocketed in a row, k = 0..8, then run-outs): (reached[9],
+    went_on[9]), where reached[k] counts the games that got k balls down in a row (or ran out)
+    and went_on[k] those of them that pocketed more or ran out. went_on[0] / reached[0] is the
+    first shot after the break, which the break leaves; later stages are shots the player's
+    own previous shot left. Balls, not shots: a shot that pockets two balls passes two stages."""
+    h = np.asarray(hist, np.int64)
+    if h.shape != (10,) or (h < 0).any():
+        raise ValueError(f"a Fig. 6 histogram has 10 non-negative counts, not {h.tolist()}")
+    reached = np.cumsum(h[::-1])[::-1][:9]
+    return reached, reached - h[:9]
+
+
+def plot_continuation(summaries: list, path: str, title: str | None = None):
+    """Position play for each agent: the share of games with k balls down in a row that went
+    on (``continuation``), with 95% Wilson intervals; a stage reached by fewer than 20 games
+    is not drawn."""
+    import matplotlib  # heavy: loaded only to draw
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt  # heavy: loaded only to draw
+
+    k = len(summaries)
+    fig, ax = plt.subplots(figsize=(7, 3.8 + 0.2 * k), dpi=120)
+    for i, s in enumerate(summaries):
+        reached, went_on = continuation(s["consecutive_hist"])
+        x = np.arange(9) + (i - (k - 1) / 2) * 0.08
+        keep = reached >= 20
+        rate = np.where(keep, went_on / np.maximum(reached, 1), np.nan)
+        ci = np.array([wilson(int(w), int(n)) for w, n in zip(went_on, reached)])
+        err = np.abs(ci.T - rate)
+        lo, hi = s["run_out_ci95"]
+        label = (
+            f"{s['agent']}: run-out {s['run_out_rate']:.1%} [{lo:.1%}, {hi:.1%}], n={s['games']}"
+        )
+        ax.errorbar(
+            x[keep], rate[keep], yerr=err[:, keep], marker="o", ms=4, capsize=2, label=label
+        )
+    ax.set_xticks(np.arange(9), ["0\n(break's leave)"] + [str(i) for i in range(1, 9)])
+    ax.set_xlabel("object balls pocketed in a row so far")
+    ax.set_ylabel("share that pocketed more or ran out")
+    ax.set_xlim(-0.5, 8.5)  # every stage in place, drawn or not
+    ax.set_ylim(None, 1.0)
+    ax.grid(axis="y", alpha=0.3)
+    ax.set_title(title or "Position play: how often a run goes on, stage by stage")
+    ax.legend(fontsize=8, loc="upper center", bbox_to_anchor=(0.5, -0.22), frameon=False)
     fig.tight_layout()
     fig.savefig(path)
     plt.close(fig)

@@ -46,3 +46,57 @@ def test_histogram_of_two_agents(tmp_path):
     img = cv2.imread(path).astype(int)
     assert img.shape == (504, 840, 3)
     assert ((img.max(-1) - img.min(-1)) > 60).mean() > 0.02  # bars in two colours
+
+
+def test_continuation_counts_the_games_that_reached_each_stage_and_went_on():
+    """Against the definition game by game: a game reaches stage k when it ran out or
+    pocketed at least k balls in a row, and goes on when it ran out or pocketed more."""
+    import sys
+    from pathlib import Path
+
+    sys.path.insert(0, str(Path(__file__).resolve().parents[2] / "benchmarks"))
+    from compare_agents import summaries
+
+    from ninepool_ti.io.plots import continuation
+
+    rng = np.random.default_rng(3)
+    run_out = (rng.random(500) < 0.3).tolist()
+    pocketed = rng.integers(0, 9, 500).tolist()
+    row = {"agent": "a", "run_out": run_out, "pocketed": pocketed}
+    reached, went_on = continuation(summaries([row], 500, "fastfiz")[0]["consecutive_hist"])
+    r, p = np.array(run_out), np.array(pocketed)
+    assert reached.tolist() == [int((r | (p >= k)).sum()) for k in range(9)]
+    assert went_on.tolist() == [int((r | (p > k)).sum()) for k in range(9)]
+
+
+def _blue_plot(img):
+    """The blue pixels of the plot area: the legend (the lowest blue component) cut off."""
+    blue = (np.abs(img.astype(int) - C0).max(-1) < 8).astype(np.uint8)
+    n, _, stats, _ = cv2.connectedComponentsWithStats(blue)
+    legend_top = max(stats[i, cv2.CC_STAT_TOP] for i in range(1, n))
+    return blue[: legend_top - 5].astype(bool)
+
+
+def test_continuation_plot_draws_each_stage_at_its_rate_and_leaves_out_thin_stages(tmp_path):
+    """Half the games go on at every stage: the points lie on one level line; the last
+    stage, reached by 16 games, is not drawn, and with 100x the games it is, with narrower
+    intervals."""
+    from ninepool_ti.io.plots import plot_continuation
+
+    def halves(scale):
+        hist = [scale * 2 ** (11 - k) for k in range(9)]
+        return hist + [scale * 4096 - sum(hist)]
+
+    few = _blue_plot(cv2.imread(plot_continuation([summary(halves(1))], str(tmp_path / "c.png"))))
+    many = _blue_plot(
+        cv2.imread(plot_continuation([summary(halves(100))], str(tmp_path / "c100.png")))
+    )
+    cols_few, cols_many = np.nonzero(few.any(0))[0], np.nonzero(many.any(0))[0]
+    assert cols_many.max() - cols_few.max() > 40  # one stage more to the right
+    assert cols_few.min() == cols_many.min()
+    for blue, cols in ((few, cols_few), (many, cols_many)):
+        line = blue[blue.sum(1).argmax()]  # the joining line: one row, end to end
+        assert line[cols.min() : cols.max() - 10].mean() > 0.95
+    spread_few = np.ptp(np.nonzero(few.any(1))[0])
+    spread_many = np.ptp(np.nonzero(many.any(1))[0])
+    assert spread_many < spread_few / 2  # 100x the games: intervals far narrower
