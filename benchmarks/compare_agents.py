@@ -110,6 +110,7 @@ def main():
         help="play nothing: compare the agents of earlier JSONs (same games, seed and noise)",
     )
     args = ap.parse_args()
+    check_outputs(args)
     if args.merge:
         rows = merge(args)
     else:
@@ -129,10 +130,29 @@ def main():
     report(args, rows)
 
 
+def check_outputs(args) -> None:
+    """Every output is checked before the first game: a bad path must not cost the games."""
+    from ninepool_ti.errors import InputError
+    from ninepool_ti.io.outputs import check_output
+
+    for option, path, suffix in (
+        ("--json", args.json, ".json"),
+        ("--png", args.png, ".png"),
+        ("--continuation", args.continuation, ".png"),
+    ):
+        if path is not None:
+            try:
+                check_output(path, option, (suffix,))
+            except InputError as e:
+                raise SystemExit(f"compare_agents.py: {e}") from None
+
+
 def merge(args) -> list:
     """The agent rows of earlier runs, which must share games, seed and noise (their values
     replace the command line's). A row whose player (``spec``) and game-by-game outcomes
     repeat an earlier row's is the same player replayed (a second run's partner): kept once."""
+    from ninepool_ti.game.runout import wilson
+
     rows, key = [], None
     for path in args.merge:
         try:
@@ -144,16 +164,20 @@ def merge(args) -> list:
             d = d["evaluation"]  # a weights file's provenance JSON (learn.weights --eval)
         if not isinstance(d, dict) or not {"games", "seed", "noise", "agents"} <= set(d):
             raise SystemExit(f"{path}: not a compare_agents.py JSON (games, seed, noise, agents)")
-        k = (d["games"], d["seed"], d["noise"])
-        if key is not None and k != key:
-            raise SystemExit(f"{path}: games/seed/noise {k} differ from {key}")
-        key = k
+        here = (d["games"], d["seed"], d["noise"])
+        if key is not None and here != key:
+            raise SystemExit(f"{path}: games/seed/noise {here} differ from {key}")
+        key = here
         for r in d["agents"]:
-            if "run_out" not in r:
+            outcomes = [r.get(f) for f in ("run_out", "pocketed")]
+            if not all(isinstance(o, list) and len(o) == d["games"] for o in outcomes):
                 raise SystemExit(
-                    f"{path}: agent {r.get('agent')!r} has no game-by-game outcomes (run_out); "
-                    "--merge needs the JSONs compare_agents.py writes"
+                    f"{path}: agent {r.get('agent')!r} has no game-by-game outcomes (run_out"
+                    f" and pocketed, {d['games']} each); --merge needs the JSONs"
+                    " compare_agents.py writes"
                 )
+            k = int(sum(bool(x) for x in r["run_out"]))  # the rate as the games give it
+            r = dict(r, run_out_rate=k / d["games"], run_out_ci95=wilson(k, d["games"]))
             if not any(_player(q) == _player(r) for q in rows):
                 rows.append(r)
     args.games, args.seed, args.noise = key
@@ -232,9 +256,10 @@ def report(args, rows) -> None:
     print(f"{'agent':<28} {'run-out':>8} {'95% CI':>16} {'ms/decision':>12}")
     for r in rows:
         lo, hi = r["run_out_ci95"]
+        ms = r.get("mean_decision_ms")
         print(
             f"{r['agent']:<28} {r['run_out_rate']:>8.1%} {f'[{lo:.1%}, {hi:.1%}]':>16} "
-            f"{r['mean_decision_ms']:>12.0f}"
+            f"{'' if ms is None else f'{ms:.0f}':>12}"
         )
     tests = []
     for r in rows[1:]:

@@ -102,3 +102,44 @@ def test_merge_reads_a_weights_json_and_refuses_what_it_cannot_pair(tmp_path):
     ]:
         with pytest.raises(SystemExit, match=message):
             merge(types.SimpleNamespace(merge=[str(tmp_path / "m.json"), str(tmp_path / name)]))
+
+
+def test_figures_from_merged_runs_and_bad_outputs_refused_before_any_work(tmp_path):
+    """--png and --continuation draw from merged runs (nothing played); a bad output path is
+    one line before anything is read or played, and leaves no file behind."""
+    import json
+    import subprocess
+
+    script = Path(__file__).resolve().parents[2] / "benchmarks" / "compare_agents.py"
+    rng = __import__("numpy").random.default_rng(0)
+    rows = [
+        {
+            "agent": name,
+            "spec": name,
+            "run_out": (rng.random(300) < p).tolist(),
+            "pocketed": rng.integers(0, 9, 300).tolist(),
+        }
+        for name, p in (("a", 0.3), ("b", 0.2))
+    ]
+    (tmp_path / "r.json").write_text(
+        json.dumps({"games": 300, "seed": 1, "noise": "fastfiz", "agents": rows})
+    )
+
+    def run(*extra):
+        cmd = [sys.executable, str(script), "--merge", str(tmp_path / "r.json"), *extra]
+        return subprocess.run(cmd, capture_output=True, text=True, timeout=120)
+
+    done = run("--png", str(tmp_path / "f6.png"), "--continuation", str(tmp_path / "c.png"))
+    assert done.returncode == 0, done.stderr
+    assert (tmp_path / "f6.png").stat().st_size > 10_000
+    assert (tmp_path / "c.png").stat().st_size > 10_000
+    (tmp_path / "d.png").mkdir()
+    for extra, message in [
+        (("--continuation", str(tmp_path / "c.jpg")), "'--continuation': must end in .png"),
+        (("--png", str(tmp_path / "d.png")), "is a folder"),
+        (("--json", str(tmp_path / "f6.png")), "'--json': must end in .json"),
+    ]:
+        bad = run(*extra, "--merge", str(tmp_path / "missing.json"))
+        assert bad.returncode == 1 and message in bad.stderr, bad.stderr
+        assert "Traceback" not in bad.stderr and "cannot read it" not in bad.stderr
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["c.png", "d.png", "f6.png", "r.json"]
