@@ -15,7 +15,7 @@ from learn import weights
 from learn.config import from_dict
 from learn.learner import read_checkpoint
 from learn.net_evaluator import NetEvaluator
-from learn.nets import build_net, check_device
+from learn.nets import build_net, check_device, repeatable_on
 from ninepool_ti import ConfigError
 from ninepool_ti.agents import MCTSAgent, PlannerAgent, for_noise, halving_for, placement_for
 from ninepool_ti.physics import is_noisy
@@ -112,6 +112,7 @@ class RLAgent(PlannerAgent):
             if count < 0:
                 raise ConfigError(f"agent 'rl' option {key!r} must be >= 0, not {count}")
         check_device(device, "agent 'rl' option 'device'")
+        repeatable_on(device)
         if max_trials < -1:
             raise ConfigError(f"agent 'rl' option 'max_trials' must be >= -1, not {max_trials}")
         asked_macros = max_macros
@@ -174,7 +175,7 @@ class RLAgent(PlannerAgent):
 
     def evaluator_for(self, table):
         if self._ev is None or self._ev.table is not table:
-            self._ev = NetEvaluator(self.net, table, self.device)
+            self._ev = NetEvaluator(self.net, table)
         return self._ev
 
     def plan(self, state, table, rng):

@@ -37,7 +37,7 @@ from typing import Optional, Tuple
 import numpy as np
 import torch
 
-from learn.nets import QPiNet, build_net, prior_q
+from learn.nets import QPiNet, build_net, prior_q, repeatable_on
 from learn.replay_buffer import Batch
 from ninepool_ti import ConfigError
 from ninepool_ti.game import macros_batch
@@ -120,6 +120,7 @@ class Learner:
         self.cfg = cfg or LearnerConfig()
         self.table = table or make_table("9ft")
         self.device = torch.device(device)
+        repeatable_on(self.device)
         self.net = net.to(self.device)
         self.target: Optional[QPiNet] = None
         if self.cfg.target_update > 0:

@@ -17,16 +17,22 @@ from ninepool_ti.physics import Table, make_table
 
 
 class NetEvaluator:
-    def __init__(self, net: QPiNet, table: Table | None = None, device="cpu", max_batch: int = 256):
+    """The inputs go where the net's weights are (``device``, read at every call): a net moved
+    to CUDA after its player was made (the training run's learner moves it) is fed there."""
+
+    def __init__(self, net: QPiNet, table: Table | None = None, max_batch: int = 256):
         self.net = net
         self.table = table or make_table("9ft")
-        self.device = torch.device(device)
         self.max_batch = max_batch
         self.images = 0  # (state, macro) images evaluated, for throughput figures
         self.prior_only = 0  # (state, macro) pairs valued by the prior alone (q_is_prior)
         # The search asks q([s], [macros]) and then policy(s, macros) of the root: the one
         # forward pass gives both (used once, then dropped).
         self._root = None
+
+    @property
+    def device(self) -> torch.device:
+        return next(self.net.parameters()).device
 
     @torch.no_grad()
     def forward(self, balls, on_table, macros_per_state):
@@ -38,11 +44,12 @@ class NetEvaluator:
         flat = [m for ms in macros_per_state for m in ms]
         if not flat:
             return np.zeros(0), np.zeros((0, 5)), idx
-        dm = torch.from_numpy(default_micros(flat)).to(self.device)
-        qp = torch.from_numpy(prior_q(flat, self.net.cfg.q_prior_sigma_deg)).to(self.device)
-        sp = torch.from_numpy(planes).to(self.device)
-        pp = torch.from_numpy(paths).to(self.device)
-        rows_t = torch.from_numpy(rows).to(self.device)
+        dev = self.device
+        dm = torch.from_numpy(default_micros(flat)).to(dev)
+        qp = torch.from_numpy(prior_q(flat, self.net.cfg.q_prior_sigma_deg)).to(dev)
+        sp = torch.from_numpy(planes).to(dev)
+        pp = torch.from_numpy(paths).to(dev)
+        rows_t = torch.from_numpy(rows).to(dev)
         self.net.eval()
         qs, pis = [], []
         # Chunks of whole states (pairs come state by state), about max_batch pairs each, so

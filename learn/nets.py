@@ -321,7 +321,21 @@ def check_device(name, what: str) -> str:
         raise ConfigError(f"{what} must be cpu or cuda[:N], not {name!r}")
     if dev.type == "cuda" and not torch.cuda.is_available():
         raise ConfigError(f"{what} is {name} but torch sees no CUDA device")
+    if dev.type == "cuda" and dev.index is not None and dev.index >= torch.cuda.device_count():
+        n = torch.cuda.device_count()
+        raise ConfigError(f"{what} is {name} but torch sees {n} CUDA device(s): cuda:0..{n - 1}")
     return name
+
+
+def repeatable_on(device) -> None:
+    """Where the nets run on CUDA, make a run repeat on the same GPU: cuDNN's deterministic
+    convolutions (its fastest backward passes add in a varying order), no autotuning, and
+    float32 kept float32 (cuDNN's convolutions take TF32 by default). Nothing on the CPU."""
+    if torch.device(device).type == "cuda":
+        torch.backends.cudnn.deterministic = True
+        torch.backends.cudnn.benchmark = False
+        torch.backends.cudnn.allow_tf32 = False
+        torch.backends.cuda.matmul.allow_tf32 = False
 
 
 def build_net(cfg: Union[NetConfig, Mapping, None] = None, **overrides) -> QPiNet:

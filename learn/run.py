@@ -177,7 +177,7 @@ class Run:
         self.learner.load_state_dict(ck["learner"])
         self.replay.load_state_dict(ck["extra"]["replay"])
         self.rng.bit_generator.state = ck["extra"]["rng"]
-        torch.set_rng_state(ck["extra"]["torch_rng"])
+        torch.set_rng_state(ck["extra"]["torch_rng"].cpu())  # map_location moved it with the net
         c = ck["extra"]["counters"]
         self.iteration, self.games, self.run_outs, self.wall = (
             c["iteration"],

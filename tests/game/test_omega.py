@@ -9,6 +9,7 @@ from ninepool_ti import make_table, simulate_shots
 from ninepool_ti.game.omega import MacroSet, difficulties, macros, macros_batch, natural_speed
 from ninepool_ti.game.omega.geometry import BANK_E, _bank_point
 from ninepool_ti.game.racks import random_layouts
+from ninepool_ti.physics import runtime
 
 R = 0.028575
 T = make_table("9ft")
@@ -102,11 +103,19 @@ def _signature(om):
     return [[(m.kind, m.pocket, m.target, m.via) for m in o] for o in om]
 
 
+def _bits_as_numpy_only_on_the_cpu():
+    """Ω(s)'s kernel matches numpy to the bit where Taichi's maths is the CPU's; on CUDA its
+    acos and atan2 are NVIDIA's (libdevice), and the search takes numpy's Ω(s) there."""
+    if runtime.current()["arch"] != "cpu":
+        pytest.skip("the kernel's Ω(s) equals numpy's to the bit on the CPU only")
+
+
 @pytest.mark.parametrize("kinds", [("direct", "bank", "kick", "combo"), ("direct", "combo")])
 def test_the_kernel_gives_the_numpy_macros(kinds):
     # Random layouts with 1..9 object balls and some states with no ball on: the same macros,
     # in the same order, with the same aim, geometry and difficulty to the bit (a search must
     # not depend on which backend a process used), from both backends.
+    _bits_as_numpy_only_on_the_cpu()
     rng = np.random.default_rng(21)
     s = 600
     b = random_layouts(s, rng)
@@ -141,6 +150,7 @@ def test_the_serial_kernel_gives_the_parallel_one_s_macros():
     # as the same states inside a batch big enough to run in parallel, and as numpy.
     from ninepool_ti.game.omega.kernel import SERIAL_MAX_STATES
 
+    _bits_as_numpy_only_on_the_cpu()
     rng = np.random.default_rng(8)
     b = random_layouts(200, rng)
     on = rng.random((200, 10)) < 0.6

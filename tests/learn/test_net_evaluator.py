@@ -114,3 +114,49 @@ def test_next_states_of_a_prior_q_net_skip_the_net_with_the_same_values():
         root.q(states[:1], ms[:1])
         assert root.images == len(ms[0])
         np.testing.assert_array_equal(root.policy(states[0], ms[0]), full.policy(states[0], ms[0]))
+
+
+def test_the_inputs_go_where_the_net_is_now():
+    """A player made before its net moved (the training run's learner moves the net to its
+    device after self-play's player exists; on CUDA, from the CPU) feeds the net where its
+    weights are now, not where they were when the player was made."""
+    from learn.agent import RLAgent
+    from search import SearchConfig
+
+    net = build_net(SMALL)
+    agent = RLAgent(net=net, search=SearchConfig(batch_size=4), noise="none")
+    ev = NetEvaluator(net, TABLE)
+    assert ev.device.type == "cpu"
+    net.to("meta")  # a device other than the CPU that needs no GPU
+    assert ev.device.type == "meta"
+    assert agent.evaluator_for(TABLE).device.type == "meta"
+
+
+def test_cuda_devices_are_checked_and_made_repeatable(monkeypatch):
+    """cuda:N past the GPUs torch sees is one line; on CUDA, cuDNN is held to deterministic
+    float32 convolutions, and the CPU leaves torch's settings alone."""
+    import pytest
+
+    from learn.nets import check_device, repeatable_on
+    from ninepool_ti.errors import ConfigError
+
+    monkeypatch.setattr(torch.cuda, "is_available", lambda: True)
+    monkeypatch.setattr(torch.cuda, "device_count", lambda: 1)
+    assert check_device("cuda:0", "train.device") == "cuda:0"
+    with pytest.raises(ConfigError, match=r"cuda:5 but torch sees 1 CUDA device\(s\)"):
+        check_device("cuda:5", "train.device")
+    flags, matmul = torch.backends.cudnn, torch.backends.cuda.matmul
+    names = ("deterministic", "benchmark", "allow_tf32")
+    before = tuple(getattr(flags, n) for n in names)
+    before_mm = matmul.allow_tf32
+    try:
+        matmul.allow_tf32 = True
+        repeatable_on("cpu")
+        assert tuple(getattr(flags, n) for n in names) == before and matmul.allow_tf32
+        repeatable_on("cuda:0")
+        assert tuple(getattr(flags, n) for n in names) == (True, False, False)
+        assert matmul.allow_tf32 is False
+    finally:  # torch's settings as they were, for the tests after this one
+        for n, v in zip(names, before):
+            setattr(flags, n, v)
+        matmul.allow_tf32 = before_mm

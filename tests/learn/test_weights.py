@@ -94,7 +94,7 @@ print(json.dumps([[bool(r.run_out), int(r.pocketed)] for r in runs]))
 def _replay(spec, ev, games):
     if platform.machine().lower() not in ("x86_64", "amd64"):
         pytest.skip("the evaluation record replays on x86-64 CPUs (oneDNN held to AVX2)")
-    env = {**os.environ, "ONEDNN_MAX_CPU_ISA": "AVX2"}
+    env = {**os.environ, "ONEDNN_MAX_CPU_ISA": "AVX2", "NINEPOOL_ARCH": "cpu"}  # as recorded
     arg = json.dumps([spec, ev["seed"], ev["noise"], list(games)])
     out = subprocess.run(
         [sys.executable, "-c", _REPLAY, arg], env=env, capture_output=True, text=True, timeout=900

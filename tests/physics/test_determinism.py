@@ -60,8 +60,11 @@ def test_one_thread_equals_two_threads(tmp_path, breaks_batch):
         outs.append(np.load(out))
     for k in ("xy", "t", "ev", "p"):
         assert np.array_equal(outs[0][k], outs[1][k]), k
-    here = simulate_shots(balls[:256], on[:256], act[:256])
-    assert np.array_equal(here.final_xy, outs[0]["xy"])
+    from ninepool_ti.physics import runtime
+
+    if runtime.current()["arch"] == "cpu":  # this process: the children's arch
+        here = simulate_shots(balls[:256], on[:256], act[:256])
+        assert np.array_equal(here.final_xy, outs[0]["xy"])
     json.dumps(int(outs[0]["ev"].sum()))
 
 
@@ -96,7 +99,8 @@ def test_simulate_shots_launches_the_instance_serial_launch_picks(monkeypatch, r
         simulate_shots(balls[:n], on[:n], act[:n])
     want = [serial_launch(n, runtime.current(), shots.SERIAL_MAX_SHOTS) for n in sizes]
     assert seen == want
-    assert seen[:3] == [True] * 3
+    if runtime.current()["arch"] == "cpu":
+        assert seen[:3] == [True] * 3
 
 
 def _all_arrays(r):
@@ -129,7 +133,8 @@ def test_kept_buffers_give_the_results_of_fresh_ones(monkeypatch, random_batch, 
     monkeypatch.setattr(shots._Buffers, "kept", None)
     kept = [simulate_shots(balls[:n], on[:n], act[:n], **kw) for n, kw in calls]
     assert shots._Buffers.kept.cap >= 300
-    assert any(d is not None for d in shots._DIRECT.values())
+    if runtime.current()["arch"] == "cpu":  # direct launches are built on the CPU only
+        assert any(d is not None for d in shots._DIRECT.values())
     monkeypatch.setattr(shots._Buffers, "get", classmethod(lambda cls, n, fp: cls(n, fp)))
     monkeypatch.setattr(shots, "_DIRECT", {})
     monkeypatch.setattr(runtime.DirectLaunch, "build", classmethod(lambda cls, k, a: None))

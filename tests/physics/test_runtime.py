@@ -51,7 +51,8 @@ def test_the_physics_kernel_launches_through_first_launch():
     table = make_table("9ft")
     st = new_game(np.random.default_rng(0), table)
     simulate_shots(st.balls[None], st.on_table[None], [[3.0, 90.0, 0.0, 0.0, 0.0]], table=table)
-    assert ("simulate", True) in runtime._LAUNCHED  # one shot runs serialised
+    on_cpu = runtime.current()["arch"] == "cpu"
+    assert ("simulate", on_cpu) in runtime._LAUNCHED  # one shot runs serialised on the CPU
 
 
 # --- Taichi's front end, made lighter (runtime._lighten_frontend) ---------------------------
