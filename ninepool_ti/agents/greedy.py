@@ -98,9 +98,10 @@ class GreedyAgent(Agent):
             rep = np.repeat(top, self.robust)
             seed = int(rng.integers(2**31))
             noisy = self.noise.apply(acts[rep], seed=seed, shot_index=np.arange(len(rep)))
-            r2 = simulate_shots(
-                bb[: len(rep)], oo[: len(rep)], noisy, table=table, validate_input=False
-            )
+            n = len(rep)  # top x robust: may be more than the candidates
+            rb = np.repeat(state.balls[None], n, 0)
+            ro = np.repeat(state.on_table[None], n, 0)
+            r2 = simulate_shots(rb, ro, noisy, table=table, validate_input=False)
             s2 = score_outcomes(r2, state.on_table, table)
             mean = s2.reshape(len(top), self.robust).mean(1)
             best = int(top[np.argmax(mean)])
