@@ -20,6 +20,28 @@ CUSHION_MODELS = ("stronge_compliant", "han2005")
 CUSHION_GEOMETRIES = ("pooltool", "exact")
 
 
+_NOT_NUMBERS = ("ball_ball", "cushion", "cushion_geometry", "max_events")  # checked by name
+
+
+def _check_numbers(p: "PhysicsParams") -> None:
+    """Every number a finite float (no NaN or inf reaches the kernel): a ConfigError naming
+    the field."""
+    if not isinstance(p.ball, BallParams) or not isinstance(p.cue, CueParams):
+        raise ConfigError("ball and cue must be a BallParams and a CueParams")
+    for where, obj in (("", p), ("ball.", p.ball), ("cue.", p.cue)):
+        for name, value in vars(obj).items():
+            if isinstance(value, (BallParams, CueParams)) or name in _NOT_NUMBERS:
+                continue
+            if name == "squirt":
+                if not isinstance(value, (bool, np.bool_)):
+                    raise ConfigError(f"cue.squirt must be true or false, not {value!r}")
+                continue
+            if isinstance(value, bool) or not isinstance(value, (int, float, np.number)):
+                raise ConfigError(f"{where}{name} must be a number, not {value!r}")
+            if not np.isfinite(value):
+                raise ConfigError(f"{where}{name} must be finite, not {value}")
+
+
 @dataclass(frozen=True)
 class BallParams:
     """Ball and cloth properties."""
@@ -68,6 +90,7 @@ class PhysicsParams:
     miscue_radius: float = 0.6
 
     def __post_init__(self):
+        _check_numbers(self)
         if self.ball_ball not in BALL_BALL_MODELS:
             raise ConfigError(f"ball_ball model must be one of {BALL_BALL_MODELS}")
         if self.cushion not in CUSHION_MODELS:
@@ -76,11 +99,29 @@ class PhysicsParams:
             raise ConfigError(f"cushion_geometry must be one of {CUSHION_GEOMETRIES}")
         if not 1.0 < self.omega_ratio < 2.0:
             raise ConfigError("omega_ratio must lie in (1, 2)")
-        b = self.ball
+        b, c = self.ball, self.cue
         if not (b.R > 0 and b.m > 0 and b.g > 0 and 0 < b.e_b <= 1 and 0 < b.e_c <= 1):
             raise ConfigError("ball parameters must be positive and restitutions in (0, 1]")
+        # Sliding and rolling friction stop every ball; without them no shot would end.
+        for name in ("u_s", "u_r"):
+            if not getattr(b, name) > 0:
+                raise ConfigError(f"ball.{name} must be > 0, not {getattr(b, name)}")
+        for name in ("u_sp", "f_c"):
+            if not getattr(b, name) >= 0:
+                raise ConfigError(f"ball.{name} must be >= 0, not {getattr(b, name)}")
+        for name in ("throw_a", "throw_b", "throw_c"):
+            if not getattr(self, name) >= 0:
+                raise ConfigError(f"{name} must be >= 0, not {getattr(self, name)}")
+        if not (c.M > 0 and c.end_mass > 0):
+            raise ConfigError(f"cue.M and cue.end_mass must be > 0, not {c.M} and {c.end_mass}")
         if not b.R <= self.cushion_height < 2 * b.R:
             raise ConfigError("cushion_height must lie in [R, 2R)")
+        if isinstance(self.max_events, bool) or not isinstance(self.max_events, (int, np.integer)):
+            raise ConfigError(f"max_events must be a whole number, not {self.max_events!r}")
+        if self.max_events < 1:
+            raise ConfigError(f"max_events must be >= 1, not {self.max_events}")
+        if not 0 < self.miscue_radius <= 1:
+            raise ConfigError(f"miscue_radius must lie in (0, 1], not {self.miscue_radius}")
 
     @property
     def cushion_clearance(self) -> float:
