@@ -146,6 +146,50 @@ def validate(
         )
 
 
+MAX_TRACE_LEN = 1 << 20  # points a ball's trace may keep (a shot has at most max_events)
+
+
+def _check_options(params, table, seed, trace, trace_len) -> None:
+    """simulate_shots' keyword arguments: one line naming the argument, before any work."""
+    if not isinstance(params, PhysicsParams):
+        raise InputError(f"params must be a PhysicsParams, not {params!r}", field="params")
+    if not isinstance(table, Table):
+        raise InputError(f"table must be a Table or '9ft'/'7ft', not {table!r}", field="table")
+    if isinstance(seed, bool) or not isinstance(seed, (int, np.integer)) or not 0 <= seed < 2**64:
+        raise InputError(f"seed must be a whole number in [0, 2**64), not {seed!r}", field="seed")
+    if trace:
+        ok = isinstance(trace_len, (int, np.integer)) and not isinstance(trace_len, bool)
+        if not ok or not 1 <= trace_len <= MAX_TRACE_LEN:
+            raise InputError(
+                f"trace_len must be a whole number in [1, {MAX_TRACE_LEN}], not {trace_len!r}",
+                field="trace_len",
+            )
+
+
+def _floats(x, field: str) -> np.ndarray:
+    """x as float64, or one line: strings, complex numbers and ragged lists are refused."""
+    if isinstance(x, np.ndarray) and x.dtype == np.float64:
+        return x
+    try:
+        a = np.asarray(x)
+        if a.dtype.kind not in "biuf":
+            raise TypeError(f"numbers of dtype {a.dtype}")
+        return a.astype(np.float64)
+    except (TypeError, ValueError) as e:
+        raise InputError(f"{field} must be real numbers: {e}", field=field) from None
+
+
+def _shot_index(shot_index, n: int) -> np.ndarray:
+    idx = np.asarray(shot_index)
+    if idx.shape != (n,) or (n and (idx.dtype.kind not in "iu" or idx.min() < 0)):
+        raise InputError(
+            f"shot_index must be {n} whole numbers >= 0 (one per shot), got shape {idx.shape}"
+            f" of {idx.dtype}",
+            field="shot_index",
+        )
+    return idx.astype(np.int64)
+
+
 def simulate_shots(
     balls,
     on_table,
@@ -169,13 +213,17 @@ def simulate_shots(
     noise     None, a model name ("fastfiz") or a ``noise.NoiseModel``: perturbs the actions,
               reproducibly from (seed, shot_index[n]) whatever N.
     shot_index  int [N] per-shot counters for the noise (default 0..N-1).
+    table     a ``Table`` or a preset's name ("9ft", "7ft"); params a ``PhysicsParams``.
     trace     also return each ball's path (``ShotResults.trace``).
     Results of a shot do not depend on N, the thread count or run order.
     """
-    params = params or DEFAULT
-    table = table or make_table("9ft")  # made once per process
-    balls = np.asarray(balls, dtype=np.float64)
-    actions = np.ascontiguousarray(actions, dtype=np.float64)
+    params = DEFAULT if params is None else params
+    table = make_table("9ft") if table is None else table  # made once per process
+    if isinstance(table, str):
+        table = make_table(table)  # "9ft" or "7ft"
+    _check_options(params, table, seed, trace, trace_len)
+    balls = _floats(balls, "balls")
+    actions = np.ascontiguousarray(_floats(actions, "action"))
     on_table = np.asarray(on_table, dtype=bool)
     if balls.ndim != 3 or balls.shape[1:] != (L.NB, 2):
         raise InputError(f"balls must have shape [N, 10, 2], got {balls.shape}", field="balls")
@@ -184,11 +232,13 @@ def simulate_shots(
         raise InputError(f"on_table must have shape [{n}, 10], got {on_table.shape}")
     if actions.shape != (n, 5):
         raise InputError(f"actions must have shape [{n}, 5], got {actions.shape}", field="action")
+    if ids is not None and len(ids) != n:
+        raise InputError(f"ids must name the {n} shots, got {len(ids)}", field="ids")
     if validate_input:
         validate(balls, on_table, actions, table, params, ids)
     if noise is not None:
         model = get_noise(noise)
-        idx = np.arange(n) if shot_index is None else np.asarray(shot_index, dtype=np.int64)
+        idx = np.arange(n) if shot_index is None else _shot_index(shot_index, n)
         actions = model.apply(actions, seed=seed, shot_index=idx, params=params)
     runtime.init()
     now = runtime.current()
