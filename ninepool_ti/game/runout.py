@@ -27,7 +27,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from ninepool_ti.errors import InputError
+from ninepool_ti.errors import ConfigError, InputError
 from ninepool_ti.game import rules
 from ninepool_ti.game.racks import OTHER_SPOTS, OTHERS, rack_spots
 from ninepool_ti.game.state import apply_verdict, new_game, place_cue_ball, play_shot
@@ -222,6 +222,9 @@ def play_run_steps(
     """``play_run`` as a generator of the agent's search calls (``Agent.decide_steps``);
     ``direct``: the agent's ``decide`` itself (no calls yielded)."""
     table = table or make_table("9ft")
+    _whole(seed, "seed", 0)
+    _whole(game, "game", 0)
+    _whole(max_shots, "max_shots", 1)
     rng = np.random.default_rng([seed, game])
     state, brk = random_break(rng, table, keep)
     noise_model = noise_or_none(noise)
@@ -279,6 +282,12 @@ def play_run_steps(
     return out
 
 
+def _whole(x, name: str, least: int) -> None:
+    """A game's numbers (seed, game index, counts): whole, at least ``least``, below 2**64."""
+    if isinstance(x, bool) or not isinstance(x, (int, np.integer)) or not least <= x < 2**64:
+        raise ConfigError(f"{name} must be a whole number in [{least}, 2**64), not {x!r}")
+
+
 def _shot_seed(seed: int, game: int) -> int:
     return (int(seed) * 1_000_003 + int(game)) % (2**63)
 
@@ -296,6 +305,9 @@ def evaluate(
     """Run the protocol for ``games`` games; returns the JSON-ready summary. ``side_by_side``
     above 1 plays that many games at a time (``play_runs``): the same games."""
     table = table or make_table("9ft")
+    _whole(games, "games", 1)
+    _whole(seed, "seed", 0)
+    _whole(side_by_side, "side_by_side", 1)
     bar = None
     if progress:
         from tqdm import tqdm  # optional heavy dependency: loaded only for a progress bar

@@ -170,3 +170,27 @@ def test_batched_breaks_are_the_single_breaks_number_for_number():
         assert np.array_equal(got[0][i][want.on_table], want.balls[want.on_table])
         assert got[2][i] == want.ball_in_hand
     assert got[1][1, 9] and not got[1][2, 0] and got[2][3] and not got[2][0]
+
+
+def test_impossible_game_counts_and_seeds_are_one_error():
+    """evaluate and play_run refuse what no game could be (no games, a negative seed, a
+    fractional count) before any game, where they returned an inverted interval or numpy's
+    error."""
+    from ninepool_ti.errors import ConfigError
+    from ninepool_ti.game import play_run
+
+    agent = get_agent("random")
+    for kw, message in [
+        (dict(games=0), "games must be a whole number in \\[1"),
+        (dict(games=-1), "games must be"),
+        (dict(games=1.5), "games must be"),
+        (dict(games=1, seed=-1), "seed must be a whole number in \\[0"),
+        (dict(games=1, side_by_side=0), "side_by_side must be"),
+    ]:
+        with pytest.raises(ConfigError, match=message):
+            evaluate(agent, progress=False, **kw)
+    with pytest.raises(ConfigError, match="seed must be"):
+        play_run(agent, 0, -1)
+    with pytest.raises(ConfigError, match="max_shots must be"):
+        play_run(agent, 0, 0, max_shots=0)
+    assert play_run(agent, 0, 2**64 - 1).shots >= 1  # the largest seed plays
