@@ -142,6 +142,25 @@ def _rows(res, idx) -> SimpleNamespace:
     return SimpleNamespace(**{k: getattr(res, k)[idx] for k in names})
 
 
+def float_rows(x, k: int, what: str, fields: str) -> np.ndarray:
+    """``x`` as float64 [k, 5] (one table's [5] where k is 1), or an InputError saying what was
+    expected: no strings, complex numbers, ragged lists or other shapes (a flat [5 k] is
+    refused, not reshaped)."""
+    try:
+        a = np.asarray(x)
+        if a.dtype.kind not in "biuf":
+            raise TypeError(f"got {type(x).__name__} of dtype {a.dtype}")
+        a = a.astype(np.float64)
+    except (TypeError, ValueError) as e:
+        raise InputError(f"{what} must be numbers {fields}: {e}") from None
+    if k == 1 and a.shape == (5,):  # one table's action, as the single env takes it
+        a = a[None]
+    if a.shape != (k, 5):
+        rows = "5 numbers" if k == 1 else f"{k} rows of 5 numbers"
+        raise InputError(f"{what} must be {rows} {fields}, got shape {a.shape}")
+    return a
+
+
 def _check_box(a, low, high, fields, where: str):
     bad = ~np.isfinite(a)
     if bad.any():
@@ -186,20 +205,24 @@ class Engine:
         """(shots [k, 5], legal [k]) for the agent's ``actions`` on tables ``rows`` [k]."""
         k = len(rows)
         if self.o.action == "shot":
-            a = np.asarray(actions, dtype=np.float64).reshape(k, 5)
+            a = float_rows(actions, k, "action", "(V0, phi, theta, a, b)")
             _check_box(a, SHOT_LOW, SHOT_HIGH, FIELDS, "action ")
             a = a.copy()
             inside_miscue(a[:, 3:5], DEFAULT.miscue_radius, NOISE_MISCUE_MARGIN)
             return a, np.ones(k, bool)
         if not isinstance(actions, dict) or set(actions) != {"macro", "micro"}:
             raise InputError('a macro action is {"macro": index, "micro": [5 numbers]}')
-        idx = np.asarray(actions["macro"]).reshape(k)
+        idx = np.asarray(actions["macro"])
+        if k == 1 and idx.shape == ():  # one table's action, as the single env takes it
+            idx = idx[None]
+        if idx.shape != (k,):
+            raise InputError(f"action macro must be {k} whole number(s), got shape {idx.shape}")
         if not np.issubdtype(idx.dtype, np.integer):
             raise InputError(f"action macro must be a whole number, got {idx.dtype}")
         if ((idx < 0) | (idx >= self.o.max_macros)).any():
             bad = int(idx[(idx < 0) | (idx >= self.o.max_macros)][0])
             raise InputError(f"action macro must lie in 0..{self.o.max_macros - 1}, got {bad}")
-        micro = np.asarray(actions["micro"], dtype=np.float64).reshape(k, 5)
+        micro = float_rows(actions["micro"], k, "action micro", "(dpsi, V0, theta, a, b)")
         _check_box(micro, MICRO_LOW, MICRO_HIGH, MICRO_FIELDS, "action micro.")
         legal = np.array([i < len(self.macros[r]) for r, i in zip(rows, idx.tolist())], bool)
         shots = np.zeros((k, 5))

@@ -47,9 +47,10 @@ from ninepool_ti.envs.core import (
     Engine,
     Options,
     ball_bounds,
+    float_rows,
     parse_options,
 )
-from ninepool_ti.errors import ConfigError
+from ninepool_ti.errors import ConfigError, InputError
 from ninepool_ti.game import features
 from ninepool_ti.game.search_game import MICRO_HIGH, MICRO_LOW
 
@@ -166,13 +167,8 @@ class NineBallRunOutEnv(gym.Env):
         return self.engine.obs[0].copy(), self._info()
 
     def step(self, action):
-        if self.options.action == "shot":
-            act = np.asarray(action, dtype=np.float64)[None]
-        elif isinstance(action, dict):
-            act = {k: np.asarray(v)[None] for k, v in action.items()}
-        else:
-            act = action  # the engine says what a macro action must be
-        rewards, terminated = self.engine.advance([], [], [0], act)
+        # One table's action as given: the engine checks it and says what it must be.
+        rewards, terminated = self.engine.advance([], [], [0], action)
         if self.render_mode == "human":
             self.render()
         obs = self.engine.obs[0].copy()
@@ -296,14 +292,18 @@ class NineBallRunOutVectorEnv(VectorEnv):
         return self.engine.obs.copy(), self._info()
 
     def _actions(self, actions, rows):
+        n = self.num_envs
         if self.options.action == "shot":
-            return np.asarray(actions, dtype=np.float64).reshape(self.num_envs, 5)[rows]
+            return float_rows(actions, n, "actions", "(V0, phi, theta, a, b)")[rows]
         if not isinstance(actions, dict):
             return actions  # the engine says what a macro action must be
-        return {
-            k: np.asarray(v).reshape(self.num_envs, *np.shape(v)[1:])[rows]
-            for k, v in actions.items()
-        }
+        out = {}
+        for k, v in actions.items():
+            v = np.asarray(v)
+            if v.ndim == 0 or len(v) != n:
+                raise InputError(f"action {k} must have one entry per table ({n}), got {v.shape}")
+            out[k] = v[rows]
+        return out
 
     def step(self, actions):
         n = self.num_envs

@@ -291,3 +291,39 @@ def test_bad_vector_options_and_actions_are_one_line_errors():
     env.step(np.array([0.5, 0.0, 0.0, 0.0, 0.0]))  # a miss ends the episode
     with pytest.raises(InputError, match="reset it"):
         env.step(np.array([0.5, 0.0, 0.0, 0.0, 0.0]))
+
+
+def test_malformed_actions_are_one_line_errors_saying_what_is_expected():
+    """Wrong lengths, strings, complex numbers and dicts in a shot env, a short micro in a
+    macro env, and the wrong number of rows (or one flat row) for a vector env: each an
+    InputError that says what an action is, where numpy's reshape errors came through; the
+    episode is untouched and plays on."""
+    env = NineBallRunOutEnv(noise="none")
+    env.reset(seed=0)
+    for action, message in [
+        ([1, 2, 3], r"action must be 5 numbers \(V0, phi, theta, a, b\), got shape \(3,\)"),
+        ("abc", "action must be numbers"),
+        ([1 + 1j, 90, 0, 0, 0], "action must be numbers"),
+        ({"V0": 1}, "action must be numbers"),
+    ]:
+        with pytest.raises(InputError, match=message) as e:
+            env.step(action)
+        assert "\n" not in str(e.value)
+    env.step([2.0, 90.0, 0.0, 0.0, 0.0])  # the same episode: nothing was half-stepped
+    menv = NineBallRunOutEnv(noise="none", action="macro")
+    menv.reset(seed=0)
+    with pytest.raises(InputError, match=r"action micro must be 5 numbers .* got shape \(3,\)"):
+        menv.step({"macro": 0, "micro": [0, 1, 0]})
+    with pytest.raises(InputError, match=r"action macro must be 1 whole number"):
+        menv.step({"macro": [0, 1], "micro": [0, 0, 0, 0, 0]})
+    venv = NineBallRunOutVectorEnv(num_envs=3, noise="none")
+    venv.reset(seed=0)
+    row = [2.0, 90.0, 0.0, 0.0, 0.0]
+    for actions in (np.tile(row, (2, 1)), np.tile(row, 3)):
+        with pytest.raises(InputError, match=r"actions must be 3 rows of 5 numbers"):
+            venv.step(actions)
+    mvenv = NineBallRunOutVectorEnv(num_envs=3, noise="none", action="macro")
+    mvenv.reset(seed=0)
+    with pytest.raises(InputError, match=r"action micro must have one entry per table \(3\)"):
+        mvenv.step({"macro": np.zeros(3, int), "micro": np.zeros((2, 5))})
+    venv.step(np.tile(row, (3, 1)))
