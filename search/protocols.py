@@ -34,7 +34,7 @@ class MicroSpace:
     ``clip(micros, out=micros)``, so a subclass that overrides ``clip`` keeps ``out``.
 
     Attributes:
-        low: float ``[d]``, lower bound of each micro dimension.
+        low: float ``[d]``, lower bound of each micro dimension (not NaN; ``-inf`` leaves it open).
         high: float ``[d]``, upper bound of each micro dimension (``high >= low``).
         sigma: float ``[d]``, standard deviation of the Gaussian exploration noise added to
             the policy's mean micro, per dimension (``>= 0``; ``0`` freezes that dimension).
@@ -60,6 +60,10 @@ class MicroSpace:
             )
         if self.low.shape[0] == 0:
             raise ValueError("MicroSpace needs at least one dimension")
+        if np.isnan(self.low).any() or np.isnan(self.high).any():
+            raise ValueError(
+                "MicroSpace.low and high must be numbers, not NaN (inf leaves a side open)"
+            )
         if np.any(self.high < self.low):
             raise ValueError("MicroSpace.high must be >= low in every dimension")
         if np.any(self.sigma < 0) or not np.all(np.isfinite(self.sigma)):

@@ -44,7 +44,10 @@ class RenewalStep(enum.Enum):
 
 
 def ttest_margin(sd: float, n: int, t_multiplier: float = 2.0) -> float:
-    """The paper's refresh margin ``t_multiplier * SD / sqrt(n)`` (Algorithm 1)."""
+    """The paper's refresh margin ``t_multiplier * SD / sqrt(n)`` (Algorithm 1); infinite
+    before any value (``n < 1``)."""
+    if n < 1:
+        return math.inf
     return t_multiplier * sd / math.sqrt(n)
 
 
@@ -69,8 +72,14 @@ def anytime_margin(sd: float, n: int, alpha: float = 0.05, rho: float = 1.0) -> 
     the repeated t-test applies at every step, which a zero-drift walk crosses infinitely
     often (law of the iterated logarithm). For ``alpha <= exp(-2)`` it is larger than
     ``2 sd / sqrt(n)`` at every ``n``, so it refreshes less and the search stops sooner.
+
+    Infinite before any value (``n < 1``). The logarithm is taken as ``ln((n + rho) / rho) -
+    2 ln(alpha)``, so an ``alpha`` whose square underflows (1e-200) still gives its margin.
     """
-    return sd * math.sqrt((n + rho) * math.log((n + rho) / (rho * alpha * alpha))) / n
+    if n < 1:
+        return math.inf
+    log_term = math.log((n + rho) / rho) - 2.0 * math.log(alpha)
+    return sd * math.sqrt((n + rho) * log_term) / n
 
 
 class RenewalRule:

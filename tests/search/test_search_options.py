@@ -383,3 +383,22 @@ def test_mean_first_tries_the_policy_itself_once_per_macro(k):
         played = d.tree.child_micro[d.tree.children_of(sub), 0]
         assert np.sum(played == mean) == 1
     assert d.num_trials > 2
+
+
+def test_micro_spaces_that_no_search_can_sample_are_refused():
+    """NaN bounds (which made the planner return a NaN micro), crossed bounds, a negative or
+    infinite sigma, no dimension, a ragged shape: ValueError; an open side (inf) is fine."""
+    ok = dict(low=[0.0], high=[1.0], sigma=[0.1])
+    for change, message in [
+        (dict(low=[float("nan")]), "not NaN"),
+        (dict(high=[float("nan")]), "not NaN"),
+        (dict(low=[2.0]), "high must be >= low"),
+        (dict(sigma=[-0.1]), "sigma must be finite and >= 0"),
+        (dict(sigma=[float("inf")]), "sigma must be finite and >= 0"),
+        (dict(low=[], high=[], sigma=[]), "at least one dimension"),
+        (dict(low=[0.0, 0.0]), "share one shape"),
+    ]:
+        with pytest.raises(ValueError, match=message):
+            MicroSpace(**dict(ok, **change))
+    open_side = MicroSpace(low=[-np.inf], high=[1.0], sigma=[0.1])
+    np.testing.assert_array_equal(open_side.clip(np.array([[-5.0], [3.0]])), [[-5.0], [1.0]])

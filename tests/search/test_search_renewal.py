@@ -166,6 +166,15 @@ def test_anytime_margin_formula():
     assert np.all(wide > 2.0 / np.sqrt(n))
 
 
+def test_margins_before_any_value_and_at_a_tiny_alpha():
+    """No values: no bound (inf), not a ZeroDivisionError. An alpha whose square underflows
+    to 0 (1e-200) still has its finite margin: ln(1 / alpha^2) = 2 * 200 * ln(10)."""
+    assert ttest_margin(1.0, 0) == math.inf and anytime_margin(1.0, 0) == math.inf
+    want = math.sqrt(2 * (math.log(2) + 400 * math.log(10)))
+    assert anytime_margin(1.0, 1, 1e-200, 1.0) == pytest.approx(want, rel=1e-12)
+    assert anytime_margin(1.0, 1, 0.05, 1.0) == pytest.approx(math.sqrt(2 * math.log(800)), 1e-14)
+
+
 def test_anytime_boundary_is_time_uniform_by_monte_carlo():
     # Known-SD Gaussian paths: the mixture boundary is crossed (at any n <= 400) by at most
     # about alpha of them, the repeated 2-SE test by many more.
