@@ -14,6 +14,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from ninepool_ti.errors import InputError
 from ninepool_ti.game import rules
 from ninepool_ti.game.omega.geometry import macros_batch
 from ninepool_ti.game.omega.macro import MacroSet
@@ -21,7 +22,7 @@ from ninepool_ti.game.omega.sweep import with_sweeps
 from ninepool_ti.physics.action import SEARCH_MISCUE_MARGIN, inside_miscue
 from ninepool_ti.physics.noise import noise_or_none
 from ninepool_ti.physics.params import DEFAULT
-from ninepool_ti.physics.shots import simulate_shots
+from ninepool_ti.physics.shots import simulate_shots, validate_positions
 from ninepool_ti.physics.table import Table, make_table
 from search import MicroSpace
 
@@ -87,7 +88,17 @@ class NineBall:
         self._calls = 0
 
     def root(self, balls, on_table) -> NineState:
+        """The state the search starts from; a position no shot can start from (a ball at
+        NaN or off the cloth, two overlapping, no cue ball) is an InputError."""
         state = NineState(np.asarray(balls, float), np.asarray(on_table, bool))
+        if state.balls.shape != (10, 2) or state.on_table.shape != (10,):
+            raise InputError(
+                f"a root is balls [10, 2] and on_table [10], got {state.balls.shape} and "
+                f"{state.on_table.shape}",
+                field="balls",
+            )
+        p, b, on = self.params, state.balls[None], state.on_table[None]
+        validate_positions(b, on, self.table, p.ball.R, p.cushion_clearance, [None])
         if self.sweep:
             omega = self.macros(state)
             both, n = with_sweeps(omega, state.balls, state.on_table, self.table, self.params)

@@ -14,13 +14,20 @@ from ninepool_ti.physics import runtime
 from ninepool_ti.physics import action
 from ninepool_ti.physics.noise import FASTFIZ, NoiseModel, get_noise, is_noisy, noise_or_none
 from ninepool_ti.physics.params import DEFAULT, BallParams, CueParams, PhysicsParams
-from ninepool_ti.physics.shots import ShotResults, Trace, simulate_shots, validate
+from ninepool_ti.physics.shots import (
+    ShotResults,
+    Trace,
+    simulate_shots,
+    validate,
+    validate_positions,
+)
 from ninepool_ti.physics.table import BALL_IDS, POCKET_IDS, Table, make_table
 from ninepool_ti.physics.trajectory import paths, position_at
 
 __all__ = [
     "simulate_shots",
     "validate",
+    "validate_positions",
     "ShotResults",
     "Trace",
     "PhysicsParams",

@@ -100,15 +100,10 @@ def validate(
     """Raise InputError naming the shot and field for anything that cannot be simulated."""
     n = balls.shape[0]
     ids = range(n) if ids is None else ids
-    R = params.ball.R
     bad = ~np.isfinite(actions)
     if bad.any():
         s, k = np.argwhere(bad)[0]
         raise InputError("must be a finite number", ids[s], f"action.{FIELDS[k]}")
-    finite = np.isfinite(balls).all(-1) | ~on_table
-    if not finite.all():
-        s, b = np.argwhere(~finite)[0]
-        raise InputError("position must be finite", ids[s], f"balls.{BALL_IDS[b]}")
     v0, theta = actions[:, 0], actions[:, 2]
     checks = [
         (v0 <= 0, "V0", "cue speed must be > 0 m/s"),
@@ -119,17 +114,31 @@ def validate(
             "a",
             f"miscue: a^2 + b^2 must not exceed {params.miscue_radius**2:.2f}",
         ),
-        (~on_table[:, 0], "balls.cue", "the cue ball must be on the table"),
     ]
     if np.logical_or.reduce([c[0] for c in checks]).any():  # then find the first in this order
         for mask, fld, msg in checks:
             if mask.any():
                 s = int(np.argmax(mask))
-                raise InputError(msg, ids[s], fld if "." in fld else f"action.{fld}")
+                raise InputError(msg, ids[s], f"action.{fld}")
+    validate_positions(balls, on_table, table, params.ball.R, params.cushion_clearance, ids)
+
+
+def validate_positions(balls, on_table, table: Table, R: float, clearance: float, ids=None):
+    """Raise InputError naming the state and ball for a position no shot can start from:
+    a ball on the table at a non-finite place, no cue ball, a ball where no ball can rest
+    (``clearance``: ``PhysicsParams.cushion_clearance``), two balls overlapping."""
+    ids = range(balls.shape[0]) if ids is None else ids
+    finite = np.isfinite(balls).all(-1) | ~on_table
+    if not finite.all():
+        s, b = np.argwhere(~finite)[0]
+        raise InputError("position must be finite", ids[s], f"balls.{BALL_IDS[b]}")
+    if not on_table[:, 0].all():
+        s = int(np.argmin(on_table[:, 0]))
+        raise InputError("the cue ball must be on the table", ids[s], "balls.cue")
     # Where a ball can rest (Table.placement): inside the outline, at least the contact
     # distance from every nose and jaw, its centre outside the pocket circles.
     place = np.zeros(on_table.shape, np.int8)
-    place[on_table] = table.placement(balls[on_table], params.cushion_clearance)
+    place[on_table] = table.placement(balls[on_table], clearance)
     if place.any():
         s, b = np.argwhere(place != PLACE_OK)[0]
         raise InputError(PLACE_MESSAGES[place[s, b]], ids[s], f"balls.{BALL_IDS[b]}")

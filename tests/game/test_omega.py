@@ -240,3 +240,38 @@ def test_max_per_state_is_checked():
     for backend in ("numpy", "kernel"):
         with pytest.raises(ValueError, match="max_per_state"):
             macros(b, on, T, max_per_state=-1, backend=backend)
+
+
+def test_positions_no_shot_can_start_from_are_refused_by_macros_and_the_root():
+    """Omega(s) of a ball at NaN, balls far off the cloth, two balls in one place or no cue
+    ball was a list of macros; the search's root took them too. Now each is one InputError
+    naming the ball, and a table may be given by name."""
+    from ninepool_ti import NineBall
+    from ninepool_ti.errors import InputError
+
+    b, on = _state(cue=(0.64, 0.5), b1=(0.5, 1.6))
+    assert [m.name for m in macros(b, on, "9ft")] == [m.name for m in macros(b, on, T)]
+    nan = b.copy()
+    nan[1] = np.nan
+    overlap = b.copy()
+    overlap[1] = b[0] + [0.01, 0.0]
+    no_cue = on.copy()
+    no_cue[0] = False
+    cases = [
+        ((nan, on), "field 'balls.1': position must be finite"),
+        ((b * 10, on), "field 'balls.cue': ball is off the playing area"),
+        ((overlap, on), "balls cue and 1 overlap"),
+        ((b, no_cue), "field 'balls.cue': the cue ball must be on the table"),
+        ((b[:9], on), r"one state is balls \[10, 2\]"),
+    ]
+    game = NineBall(noise=None)
+    for (balls, on_table), message in cases:
+        with pytest.raises(InputError, match=message) as e:
+            macros(balls, on_table, T)
+        assert "shot" not in str(e.value)
+        with pytest.raises(InputError, match=message.replace("one state", "a root")):
+            game.root(balls, on_table)
+    with pytest.raises(InputError, match="table must be a Table"):
+        macros(b, on, 3)
+    with pytest.raises(InputError, match="unknown table"):
+        macros(b, on, "6ft")

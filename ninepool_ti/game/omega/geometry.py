@@ -18,10 +18,19 @@ import math
 
 import numpy as np
 
+from ninepool_ti.errors import InputError
 from ninepool_ti.game.omega import kernel as K
 from ninepool_ti.game.omega.macro import KERNEL_KINDS, Macro, MacroSet, _angle, _Columns
 from ninepool_ti.game.rules import ball_on
-from ninepool_ti.physics import DEFAULT, Table, make_table, runtime
+from ninepool_ti.physics import (
+    DEFAULT,
+    PhysicsParams,
+    Table,
+    make_table,
+    runtime,
+    validate_positions,
+)
+from ninepool_ti.physics.params import CUSHION_GEOMETRIES
 
 MAX_CUT_DEG = 80.0  # direct shots and banks
 KICK_MAX_CUT_DEG = 70.0
@@ -490,6 +499,33 @@ def safe_macros(balls, on, target, table, R):
     return res
 
 
-def macros(balls, on_table, table: Table | None = None, **kw) -> list:
-    """Omega(s) for one state: balls [10, 2], on_table [10] -> list of Macro, easiest first."""
-    return macros_batch(np.asarray(balls)[None], np.asarray(on_table)[None], table, **kw)[0]
+def macros(balls, on_table, table: Table | str | None = None, **kw) -> list:
+    """Omega(s) for one state: balls [10, 2], on_table [10] -> list of Macro, easiest first.
+
+    ``table``: a Table or a preset's name ("9ft"). The position is checked first
+    (``physics.validate_positions``: an InputError for a ball at NaN or off the cloth, two
+    balls overlapping or no cue ball), as ``simulate_shots`` checks it."""
+    table = make_table(table) if isinstance(table, str) else (table or make_table("9ft"))
+    if not isinstance(table, Table):
+        raise InputError(f"table must be a Table or '9ft'/'7ft', not {table!r}", field="table")
+    try:
+        b = np.asarray(balls, dtype=np.float64)
+        on = np.asarray(on_table, dtype=bool)
+    except (TypeError, ValueError) as e:
+        raise InputError(f"balls must be numbers [10, 2]: {e}", field="balls") from None
+    if b.shape != (10, 2) or on.shape != (10,):
+        raise InputError(
+            f"one state is balls [10, 2] and on_table [10], got {b.shape} and {on.shape}",
+            field="balls",
+        )
+    R = kw.get("R", DEFAULT.ball.R)
+    clearance = _LEAST_CLEARANCE * R / DEFAULT.ball.R
+    validate_positions(b[None], on[None], table, R, clearance, ids=[None])  # one state, no shot
+    return macros_batch(b[None], on[None], table, **kw)[0]
+
+
+# The nearest a resting ball may be to a nose under either contact geometry (the exact one's):
+# a position legal for some physics is not refused here.
+_LEAST_CLEARANCE = min(
+    PhysicsParams(cushion_geometry=g).cushion_clearance for g in CUSHION_GEOMETRIES
+)
