@@ -76,7 +76,7 @@ class ShotBatch:
 _NUMBER_TYPES = (int, float)  # exact types: bool (an int subclass) is refused
 _BALL_INDEX = {b: i for i, b in enumerate(BALL_IDS)}
 _SHOT_KEYS = frozenset(SHOT_FIELDS)
-_ACTION_KEYS = frozenset(action.FIELDS) | {"cue_ball_id"}
+_ACTION_KEYS = frozenset(action.FIELDS) | {"cue_ball_id"}  # pooltool's key, "cue" only
 
 
 def _number(v, sid, fld):
@@ -209,6 +209,13 @@ def parse_shots(doc, table_override=None) -> ShotBatch:
         bad = act.keys() - _ACTION_KEYS
         if bad:
             raise InputError(f"unknown key(s) {names(bad)}", sid, "action")
+        if act.get("cue_ball_id", "cue") != "cue":  # pooltool's key; only the cue ball is struck
+            raise InputError(
+                f'must be "cue" (the struck ball is always the cue ball), got '
+                f"{brief(act['cue_ball_id'])}",
+                sid,
+                "action.cue_ball_id",
+            )
         for j, f in enumerate(action.FIELDS):
             if f not in act:
                 if f in action.REQUIRED:

@@ -161,3 +161,24 @@ def test_the_progress_bar_goes_to_stderr_and_only_when_asked(capsys, monkeypatch
     assert shotfile.simulate_file(b, table, progress=True) == quiet
     out, err = capsys.readouterr()
     assert out == "" and "simulate" in err and "/12" in err
+
+
+def test_a_cue_ball_id_other_than_the_cue_is_refused_not_ignored():
+    """pooltool's action key cue_ball_id is taken as "cue" only: any other value (which in
+    pooltool would strike another ball) is an error naming the field, not a shot of the cue
+    ball without a word."""
+    from ninepool_ti.errors import InputError
+
+    def doc(cue_ball_id):
+        act = {"V0": 1.5, "phi": 74.5}
+        if cue_ball_id is not None:
+            act["cue_ball_id"] = cue_ball_id
+        balls = {"cue": [0.81, 0.93], "1": [0.96, 1.47]}
+        return {"shots": [{"id": "s1", "balls": balls, "action": act}]}
+
+    plain = shotfile.parse_shots(doc(None))
+    named = shotfile.parse_shots(doc("cue"))
+    np.testing.assert_array_equal(plain.actions, named.actions)
+    for bad in ("1", 1, [1, 2], "Cue"):
+        with pytest.raises(InputError, match="field 'action.cue_ball_id': must be \"cue\""):
+            shotfile.parse_shots(doc(bad))
