@@ -53,6 +53,9 @@ def halving_for(agent: str, value, noise) -> int:
 #: at 2 and 18.5-20.5% at 3-4: a search that explores only the paper's spread finds too few
 #: shots that survive the noise (docs/learning.md).
 NOISY_EXPLORE = 2.0
+#: The widest spread taken: 100x the paper's already spans every micro bound (30 degrees of aim,
+#: 100 m/s of speed), and far beyond it the spread's square overflows.
+EXPLORE_MAX = 100.0
 
 
 def explore_for(explore, noise) -> float:
@@ -61,9 +64,11 @@ def explore_for(explore, noise) -> float:
     if explore is None:
         return NOISY_EXPLORE if is_noisy(noise) else 1.0
     if isinstance(explore, bool) or not (
-        isinstance(explore, (int, float)) and 0 < explore < float("inf")
+        isinstance(explore, (int, float)) and 0 < explore <= EXPLORE_MAX
     ):
-        raise ConfigError(f"agent option 'explore' must be a number above 0, not {explore!r}")
+        raise ConfigError(
+            f"agent option 'explore' must be a number in (0, {EXPLORE_MAX:g}], not {explore!r}"
+        )
     return float(explore)
 
 

@@ -122,9 +122,10 @@ def test_explore_scales_the_trials_spread_around_the_policy():
         assert len(micro) > 30
         spread[explore] = float(np.std(micro[:, 0]))  # dpsi, degrees
     assert 0.15 < spread[0.25] / spread[1.0] < 0.4
-    for bad in ("0", "-1"):
-        with pytest.raises(ConfigError, match="'explore' must be a number above 0"):
+    for bad in ("0", "-1", "1e308", "inf"):
+        with pytest.raises(ConfigError, match=r"'explore' must be a number in \(0, 100\]"):
             make_agent(f"mcts:explore={bad}")
+    make_agent("mcts:explore=100")
 
 
 def test_planners_explore_wider_under_noise_unless_told():
