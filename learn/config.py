@@ -27,6 +27,7 @@ import yaml
 from learn.learner import BOOTSTRAPS, LearnerConfig, atomic_write
 from learn.nets import Q_RESIDUAL_FORMS, NetConfig
 from ninepool_ti import ConfigError, get_noise
+from ninepool_ti.agents.planner import EXPLORE_MAX
 from ninepool_ti.game.features import N_PLANES, H, W
 from ninepool_ti.game.value import load_value
 from ninepool_ti.io import read_text
@@ -230,7 +231,10 @@ RANGES = {
     "selfplay.side_by_side": _at_least(1),
     "selfplay.max_shots": _at_least(1),
     "selfplay.exploration_macro_eps": _UNIT,
-    "selfplay.explore": _at_least(0),
+    "selfplay.explore": (
+        f"in [0, {EXPLORE_MAX:g}] (0: the agent's default)",
+        lambda v: 0 <= v <= EXPLORE_MAX,
+    ),
     "train.iterations": _at_least(1),
     "train.time_budget_s": _at_least(0),
     "train.updates_per_iteration": _at_least(0),

@@ -39,24 +39,29 @@ def plot_hist(summaries: list, path: str, title: str | None = None):
     return path
 
 
-def continuation(hist) -> tuple:
-    """Position play stage by stage, from a Fig. 6 histogram (``consecutive_hist``: games that
-    ended with k object balls pocketed in a row, k = 0..8, then run-outs): (reached[9],
-    went_on[9]), where reached[k] counts the games that got k balls down in a row (or ran out)
-    and went_on[k] those of them that pocketed more or ran out. went_on[0] / reached[0] is the
-    first shot after the break, which the break leaves; later stages are shots the player's
-    own previous shot left. Balls, not shots: a shot that pockets two balls passes two stages."""
-    h = np.asarray(hist, np.int64)
-    if h.shape != (10,) or (h < 0).any():
-        raise ValueError(f"a Fig. 6 histogram has 10 non-negative counts, not {h.tolist()}")
-    reached = np.cumsum(h[::-1])[::-1][:9]
-    return reached, reached - h[:9]
+def continuation(run_out, pocketed) -> tuple:
+    """Position play stage by stage, from the games one by one (``run_out`` [n] bool,
+    ``pocketed`` [n]: object balls the player pocketed in a row after the break, the 9 of a
+    run-out included): (reached[9], went_on[9]). A game reached stage k when it had k balls
+    down with its rack still to play (it pocketed more than k, or exactly k and then missed
+    or fouled), and went on when it pocketed more than k; a run-out that took p balls (an
+    early 9 takes few) reaches stages 0..p-1 only. went_on[0] / reached[0] is the first shot
+    after the break; later stages are shots the player's own previous shot left. Balls, not
+    shots: a shot that pockets two balls passes two stages."""
+    r = np.asarray(run_out, dtype=bool)
+    p = np.asarray(pocketed)
+    if r.ndim != 1 or p.shape != r.shape or p.dtype.kind not in "iu" or (p < 0).any():
+        raise ValueError("continuation needs run_out [n] and pocketed [n] (whole numbers >= 0)")
+    k = np.arange(9)[:, None]
+    reached = ((p > k) | ((p == k) & ~r)).sum(1)
+    return reached, (p > k).sum(1)
 
 
 def plot_continuation(summaries: list, path: str, title: str | None = None):
-    """Position play for each agent: the share of games with k balls down in a row that went
-    on (``continuation``), with 95% Wilson intervals; a stage reached by fewer than 20 games
-    is not drawn."""
+    """Position play for each agent (summaries with the games' ``run_out`` and ``pocketed``,
+    as compare_agents.py writes them): the share of games with k balls down in a row that
+    went on (``continuation``), with 95% Wilson intervals; a stage reached by fewer than 20
+    games is not drawn."""
     import matplotlib  # heavy: loaded only to draw
 
     matplotlib.use("Agg")
@@ -65,7 +70,7 @@ def plot_continuation(summaries: list, path: str, title: str | None = None):
     k = len(summaries)
     fig, ax = plt.subplots(figsize=(7, 3.8 + 0.2 * k), dpi=120)
     for i, s in enumerate(summaries):
-        reached, went_on = continuation(s["consecutive_hist"])
+        reached, went_on = continuation(s["run_out"], s["pocketed"])
         x = np.arange(9) + (i - (k - 1) / 2) * 0.08
         keep = reached >= 20
         rate = np.where(keep, went_on / np.maximum(reached, 1), np.nan)
@@ -78,9 +83,9 @@ def plot_continuation(summaries: list, path: str, title: str | None = None):
         ax.errorbar(
             x[keep], rate[keep], yerr=err[:, keep], marker="o", ms=4, capsize=2, label=label
         )
-    ax.set_xticks(np.arange(9), ["0\n(break's leave)"] + [str(i) for i in range(1, 9)])
+    ax.set_xticks(np.arange(9), ["0\n(after the break)"] + [str(i) for i in range(1, 9)])
     ax.set_xlabel("object balls pocketed in a row so far")
-    ax.set_ylabel("share that pocketed more or ran out")
+    ax.set_ylabel("share that pocketed another")
     ax.set_xlim(-0.5, 8.5)  # every stage in place, drawn or not
     ax.set_ylim(None, 1.0)
     ax.grid(axis="y", alpha=0.3)

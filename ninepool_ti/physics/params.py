@@ -10,7 +10,7 @@ from dataclasses import asdict, dataclass, field, replace
 
 import numpy as np
 
-from ninepool_ti.errors import ConfigError
+from ninepool_ti.errors import ConfigError, brief
 from ninepool_ti.physics.kernels import layout as L
 
 BALL_BALL_MODELS = ("frictional_inelastic", "frictionless_elastic")
@@ -18,6 +18,7 @@ CUSHION_MODELS = ("stronge_compliant", "han2005")
 # Where a ball meets a cushion nose and the contact normal there (docs/physics.md, "Cushion
 # contact geometry"): pooltool 0.6.0's, or the true contact of the sphere with the nose edge.
 CUSHION_GEOMETRIES = ("pooltool", "exact")
+MAX_EVENTS_LIMIT = 2**31 - 1  # the kernel counts events in 32-bit integers
 
 
 _NOT_NUMBERS = ("ball_ball", "cushion", "cushion_geometry", "max_events")  # checked by name
@@ -38,8 +39,12 @@ def _check_numbers(p: "PhysicsParams") -> None:
                 continue
             if isinstance(value, bool) or not isinstance(value, (int, float, np.number)):
                 raise ConfigError(f"{where}{name} must be a number, not {value!r}")
-            if not np.isfinite(value):
-                raise ConfigError(f"{where}{name} must be finite, not {value}")
+            try:
+                finite = np.isfinite(float(value))
+            except OverflowError:  # an int past any float
+                finite = False
+            if not finite:
+                raise ConfigError(f"{where}{name} must be finite, not {brief(value)}")
 
 
 @dataclass(frozen=True)
@@ -118,8 +123,10 @@ class PhysicsParams:
             raise ConfigError("cushion_height must lie in [R, 2R)")
         if isinstance(self.max_events, bool) or not isinstance(self.max_events, (int, np.integer)):
             raise ConfigError(f"max_events must be a whole number, not {self.max_events!r}")
-        if self.max_events < 1:
-            raise ConfigError(f"max_events must be >= 1, not {self.max_events}")
+        if not 1 <= self.max_events <= MAX_EVENTS_LIMIT:
+            raise ConfigError(
+                f"max_events must lie in [1, {MAX_EVENTS_LIMIT}], not {brief(self.max_events)}"
+            )
         if not 0 < self.miscue_radius <= 1:
             raise ConfigError(f"miscue_radius must lie in (0, 1], not {self.miscue_radius}")
 

@@ -2,6 +2,7 @@
 
 import cv2
 import numpy as np
+import pytest
 
 from ninepool_ti.io.plots import plot_hist
 
@@ -49,24 +50,35 @@ def test_histogram_of_two_agents(tmp_path):
 
 
 def test_continuation_counts_the_games_that_reached_each_stage_and_went_on():
-    """Against the definition game by game: a game reaches stage k when it ran out or
-    pocketed at least k balls in a row, and goes on when it ran out or pocketed more."""
-    import sys
-    from pathlib import Path
-
-    sys.path.insert(0, str(Path(__file__).resolve().parents[2] / "benchmarks"))
-    from compare_agents import summaries
-
+    """Against the definition game by game: a game is at stage k when it had k balls down
+    with its rack still to play, and goes on when it pocketed another; a run-out of p balls
+    (an early 9) is at stages 0..p-1 only, not at the later stages it never saw."""
     from ninepool_ti.io.plots import continuation
 
     rng = np.random.default_rng(3)
-    run_out = (rng.random(500) < 0.3).tolist()
-    pocketed = rng.integers(0, 9, 500).tolist()
-    row = {"agent": "a", "run_out": run_out, "pocketed": pocketed}
-    reached, went_on = continuation(summaries([row], 500, "fastfiz")[0]["consecutive_hist"])
-    r, p = np.array(run_out), np.array(pocketed)
-    assert reached.tolist() == [int((r | (p >= k)).sum()) for k in range(9)]
-    assert went_on.tolist() == [int((r | (p > k)).sum()) for k in range(9)]
+    run_out = rng.random(500) < 0.3
+    pocketed = rng.integers(0, 10, 500)
+    pocketed[run_out] = np.maximum(pocketed[run_out], 1)  # a run-out pockets the 9 at least
+    reached, went_on = continuation(run_out.tolist(), pocketed.tolist())
+    at = [
+        [g for g in range(500) if k < pocketed[g] or (k == pocketed[g] and not run_out[g])]
+        for k in range(9)
+    ]
+    assert reached.tolist() == [len(a) for a in at]
+    assert went_on.tolist() == [sum(pocketed[g] > k for g in a) for k, a in enumerate(at)]
+    # Two run-outs, of 2 balls (an early 9) and of 9: stage 2 and later see only the second.
+    reached, went_on = continuation([True, True], [2, 9])
+    assert reached.tolist() == [2, 2, 1, 1, 1, 1, 1, 1, 1] and (went_on == reached).all()
+    with pytest.raises(ValueError, match="whole numbers"):
+        continuation([True], [1.5])
+
+
+def _games(counts, runouts):
+    """Per-game rows: counts[k] games that pocketed k balls and missed, then ``runouts``
+    run-outs of 9 balls."""
+    pocketed = [k for k, c in enumerate(counts) for _ in range(c)] + [9] * runouts
+    run_out = [False] * sum(counts) + [True] * runouts
+    return pocketed, run_out
 
 
 def _blue_plot(img):
@@ -84,13 +96,14 @@ def test_continuation_plot_draws_each_stage_at_its_rate_and_leaves_out_thin_stag
     from ninepool_ti.io.plots import plot_continuation
 
     def halves(scale):
-        hist = [scale * 2 ** (11 - k) for k in range(9)]
-        return hist + [scale * 4096 - sum(hist)]
+        # 2^(11-k) games stop at k balls, 8 run out: 2^(12-k) reach stage k, half go on.
+        counts = [scale * 2 ** (11 - k) for k in range(9)]
+        pocketed, run_out = _games(counts, 8 * scale)
+        hist = counts + [8 * scale]
+        return dict(summary(hist), pocketed=pocketed, run_out=run_out)
 
-    few = _blue_plot(cv2.imread(plot_continuation([summary(halves(1))], str(tmp_path / "c.png"))))
-    many = _blue_plot(
-        cv2.imread(plot_continuation([summary(halves(100))], str(tmp_path / "c100.png")))
-    )
+    few = _blue_plot(cv2.imread(plot_continuation([halves(1)], str(tmp_path / "c.png"))))
+    many = _blue_plot(cv2.imread(plot_continuation([halves(100)], str(tmp_path / "c100.png"))))
     cols_few, cols_many = np.nonzero(few.any(0))[0], np.nonzero(many.any(0))[0]
     assert cols_many.max() - cols_few.max() > 40  # one stage more to the right
     assert cols_few.min() == cols_many.min()

@@ -176,6 +176,7 @@ def test_side_by_side_must_be_at_least_one():
         (["--workers", "-1"], "--workers must be 0 or more"),
         (["--set", "train.backend=spark"], "train.backend must be one of"),
         (["--set", "train.device=gpu"], "train.device must be one of"),
+        (["--set", "selfplay.explore=150"], "selfplay.explore must be in [0, 100]"),
         (["--set", "net.q_residual_form=affine"], "net.q_residual_form must be one of"),
         (["--set", "learner.bootstrap=mc"], "learner.bootstrap must be one of"),
         (["--set", "selfplay.value=nofile.json"], "selfplay.value: no such"),
