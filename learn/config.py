@@ -199,6 +199,18 @@ def _at_least(lo):
     return (f">= {lo}", lambda v: v >= lo)
 
 
+def _between(lo, hi, why: str = ""):
+    return (f"in [{lo}, {hi}]{why}", lambda v: lo <= v <= hi)
+
+
+_SEED = ("in [0, 2**64)", lambda v: 0 <= v < 2**64)
+# Sizes past these would not fit this or any workstation's memory (the replay keeps about 70
+# bytes a tuple; a batch is drawn from the replay): one line at load, not an allocation
+# error minutes into a run that its checkpoint then repeats on every resume.
+MAX_REPLAY = 10**8
+MAX_BATCH = 65536
+MAX_CHANNELS = 4096
+MAX_DENSE_WEIGHTS = 2**28  # the dense layer's weights: 1 GiB of float32
 _POSITIVE = ("> 0", lambda v: v > 0)
 _UNIT = ("in [0, 1]", lambda v: 0 <= v <= 1)
 _BETA = ("in [0, 1)", lambda v: 0 <= v < 1)
@@ -207,17 +219,17 @@ _BETA = ("in [0, 1)", lambda v: 0 <= v < 1)
 # value fails at once, not minutes into a run). A tuple's entries are checked one by one;
 # ``search`` checks its own ranges (search.SearchConfig).
 RANGES = {
-    "net.channels": _at_least(1),
+    "net.channels": _between(1, MAX_CHANNELS),
     "net.kernels": _at_least(1),
     "net.strides": _at_least(1),
-    "net.dense": _at_least(1),
+    "net.dense": _between(1, MAX_BATCH),
     "net.q_residual_scale": _at_least(0),
     "net.q_prior_sigma_deg": _POSITIVE,
     "net.head_init_scale": _at_least(0),
     "learner.lr": _POSITIVE,
     "learner.betas": _BETA,
     "learner.eps": _POSITIVE,
-    "learner.batch": _at_least(1),
+    "learner.batch": _between(1, MAX_BATCH),
     "learner.gamma": _UNIT,
     "learner.target_update": _at_least(0),
     "learner.grad_clip": _POSITIVE,
@@ -239,12 +251,12 @@ RANGES = {
     "train.time_budget_s": _at_least(0),
     "train.updates_per_iteration": _at_least(0),
     "train.warmup_tuples": _at_least(0),
-    "train.replay_capacity": _at_least(1),
+    "train.replay_capacity": _between(1, MAX_REPLAY),
     "train.eval_every": _at_least(0),
     "train.eval_games": _at_least(0),
-    "train.eval_seed": _at_least(0),
+    "train.eval_seed": _SEED,
     "train.checkpoint_every": _at_least(1),
-    "train.seed": _at_least(0),
+    "train.seed": _SEED,
     "train.threads": _at_least(0),
     "train.learner_threads": _at_least(1),
     "train.max_learner_restarts": _at_least(0),
@@ -321,7 +333,8 @@ def _check_value(spec: str, key: str, source: str) -> None:
 
 
 def _check_net(net: NetConfig, source: str) -> None:
-    """The net reads the planes the features draw."""
+    """The net reads the planes the features draw; each convolution's kernel fits the map it
+    reads and its stride skips no pixel; the dense layer fits in memory."""
     want = {"in_planes": N_PLANES, "height": H, "width": W}
     for k, v in want.items():
         if getattr(net, k) != v:
@@ -329,6 +342,29 @@ def _check_net(net: NetConfig, source: str) -> None:
                 f"{source}: net.{k} must be {v} (the feature planes are {N_PLANES} x {H} x {W}),"
                 f" got {getattr(net, k)}"
             )
+    n = len(net.channels)
+    if not n or len(net.kernels) != n or len(net.strides) != n:
+        raise ConfigError(
+            f"{source}: net.channels, net.kernels and net.strides need one entry per "
+            f"convolution, got {len(net.channels)}, {len(net.kernels)} and {len(net.strides)}"
+        )
+    h, w = net.height, net.width
+    for i, ((_, oh, ow), k, st) in enumerate(zip(net.conv_shapes(), net.kernels, net.strides)):
+        if k > min(h, w):
+            raise ConfigError(
+                f"{source}: net.kernels[{i}] is {k}, larger than the {h} x {w} map it reads"
+            )
+        if st > k:
+            raise ConfigError(
+                f"{source}: net.strides[{i}] is {st}, above its kernel {k}: pixels between "
+                "the kernel's steps would never be read"
+            )
+        h, w = oh, ow
+    if net.flat_size * net.dense > MAX_DENSE_WEIGHTS:
+        raise ConfigError(
+            f"{source}: the dense layer would hold {net.flat_size} x {net.dense} weights, above "
+            f"{MAX_DENSE_WEIGHTS} (1 GiB): fewer channels, a smaller net.dense or larger strides"
+        )
 
 
 def from_dict(d: dict, source: str = "config") -> TrainConfig:
@@ -367,6 +403,11 @@ def from_dict(d: dict, source: str = "config") -> TrainConfig:
         except (TypeError, ValueError) as e:
             raise ConfigError(f"{source}: section {sec}: {e}") from None
     _check_net(kw["net"], source)
+    if kw["learner"].batch > kw["train"].replay_capacity:
+        raise ConfigError(
+            f"{source}: learner.batch ({kw['learner'].batch}) is drawn from the replay and must"
+            f" not exceed train.replay_capacity ({kw['train'].replay_capacity})"
+        )
     _check_noise(kw["selfplay"].noise, source)
     _check_value(kw["selfplay"].value, "selfplay.value", source)
     if kw["learner"].bootstrap == "value":

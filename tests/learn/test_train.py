@@ -177,6 +177,27 @@ def test_side_by_side_must_be_at_least_one():
         (["--set", "train.backend=spark"], "train.backend must be one of"),
         (["--set", "train.device=gpu"], "train.device must be one of"),
         (["--set", "selfplay.explore=150"], "selfplay.explore must be in [0, 100]"),
+        (["--set", "learner.batch=1000000000000"], "learner.batch must be in [1, 65536]"),
+        (
+            ["--set", "learner.batch=5000", "--set", "train.replay_capacity=4000"],
+            "must not exceed train.replay_capacity (4000)",
+        ),
+        (["--set", "train.replay_capacity=100000000000000"], "train.replay_capacity must be in"),
+        (["--set", "train.seed=18446744073709551616"], "train.seed must be in [0, 2**64)"),
+        (["--set", "train.eval_seed=-1"], "train.eval_seed must be in [0, 2**64)"),
+        (["--set", "net.dense=1000000000000"], "net.dense must be in [1, 65536]"),
+        (
+            ["--set", "net.dense=65536", "--set", "net.channels=[64,64,128,128,256,256]"],
+            "the dense layer would hold",
+        ),
+        (
+            ["--set", "net.kernels=[200,7,5,5,3,3]"],
+            "net.kernels[0] is 200, larger than the 125 x 62",
+        ),
+        (
+            ["--set", "net.strides=[100,100,100,100,100,100]"],
+            "net.strides[0] is 100, above its kernel",
+        ),
         (["--set", "net.q_residual_form=affine"], "net.q_residual_form must be one of"),
         (["--set", "learner.bootstrap=mc"], "learner.bootstrap must be one of"),
         (["--set", "selfplay.value=nofile.json"], "selfplay.value: no such"),
