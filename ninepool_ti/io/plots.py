@@ -32,11 +32,7 @@ def plot_hist(summaries: list, path: str, title: str | None = None):
     ax.set_xlabel("object balls pocketed in a row after the break")
     ax.set_ylabel("share of games")
     ax.set_title(title or "Run-out protocol")
-    ax.legend(fontsize=8, loc="upper center", bbox_to_anchor=(0.5, -0.2), frameon=False)
-    fig.tight_layout()
-    fig.savefig(path)
-    plt.close(fig)
-    return path
+    return _legend_below_and_save(fig, ax, path, -0.2)
 
 
 def continuation(run_out, pocketed) -> tuple:
@@ -90,7 +86,14 @@ def plot_continuation(summaries: list, path: str, title: str | None = None):
     ax.set_ylim(None, 1.0)
     ax.grid(axis="y", alpha=0.3)
     ax.set_title(title or "Position play: how often a run goes on, stage by stage")
-    ax.legend(fontsize=8, loc="upper center", bbox_to_anchor=(0.5, -0.22), frameon=False)
+    return _legend_below_and_save(fig, ax, path, -0.22)
+
+
+def _legend_below_and_save(fig, ax, path: str, below: float) -> str:
+    """The legend under the axes (no bar or point can hide under it), then the file."""
+    import matplotlib.pyplot as plt  # heavy: loaded only to draw
+
+    ax.legend(fontsize=8, loc="upper center", bbox_to_anchor=(0.5, below), frameon=False)
     fig.tight_layout()
     fig.savefig(path)
     plt.close(fig)
