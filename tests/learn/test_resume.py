@@ -253,7 +253,7 @@ def test_resume_applies_iterations_and_time_budget_and_records_them(ref, run2):
         "selfplay.games_per_iteration=5",
         "learner.lr=0.1",
         "train.seed=3",
-        "train.replay_capacity=10",
+        "train.replay_capacity=100",
         "net.dense=64",
         "selfplay.noise=none",
     ],
