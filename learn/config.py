@@ -199,8 +199,8 @@ def _at_least(lo):
     return (f">= {lo}", lambda v: v >= lo)
 
 
-def _between(lo, hi, why: str = ""):
-    return (f"in [{lo}, {hi}]{why}", lambda v: lo <= v <= hi)
+def _between(lo, hi):
+    return (f"in [{lo}, {hi}]", lambda v: lo <= v <= hi)
 
 
 _SEED = ("in [0, 2**64)", lambda v: 0 <= v < 2**64)
@@ -210,6 +210,7 @@ _SEED = ("in [0, 2**64)", lambda v: 0 <= v < 2**64)
 MAX_REPLAY = 10**8
 MAX_BATCH = 65536
 MAX_CHANNELS = 4096
+MAX_DENSE = 65536
 MAX_DENSE_WEIGHTS = 2**28  # the dense layer's weights: 1 GiB of float32
 _POSITIVE = ("> 0", lambda v: v > 0)
 _UNIT = ("in [0, 1]", lambda v: 0 <= v <= 1)
@@ -222,7 +223,7 @@ RANGES = {
     "net.channels": _between(1, MAX_CHANNELS),
     "net.kernels": _at_least(1),
     "net.strides": _at_least(1),
-    "net.dense": _between(1, MAX_BATCH),
+    "net.dense": _between(1, MAX_DENSE),
     "net.q_residual_scale": _at_least(0),
     "net.q_prior_sigma_deg": _POSITIVE,
     "net.head_init_scale": _at_least(0),
