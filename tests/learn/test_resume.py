@@ -450,3 +450,30 @@ def test_a_torn_checkpoint_of_before_checksums_says_what_torch_found(tmp_path):
         ConfigError, match=r"cannot read checkpoint .*torn.pt \(damaged\?\): \w+: .+"
     ):
         read_checkpoint(str(torn))
+
+
+def test_resume_takes_the_saved_torch_rng_state_back_to_the_cpu(run2, monkeypatch):
+    """On CUDA, map_location moves every tensor of the checkpoint to the GPU, the saved torch
+    RNG state too, and torch.set_rng_state takes a CPU ByteTensor only: resume takes the
+    state back to the CPU. (Faked without a GPU: the state comes back as an object that is
+    the tensor only through .cpu().)"""
+    import learn.run as R
+
+    real = R.read_saved
+
+    class OnDevice:
+        def __init__(self, t):
+            self.t = t
+
+        def cpu(self):
+            return self.t
+
+    def saved(run_dir, map_location="cpu"):
+        ck = real(run_dir, map_location)
+        ck["extra"]["torch_rng"] = OnDevice(ck["extra"]["torch_rng"])
+        return ck
+
+    monkeypatch.setattr(R, "read_saved", saved)
+    torch.manual_seed(12345)  # another state: the resume must set the saved one
+    Run(_cfg(3), str(run2), resume=True, log=lambda m: None)
+    assert torch.equal(torch.get_rng_state(), real(str(run2))["extra"]["torch_rng"])
