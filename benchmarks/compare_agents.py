@@ -14,9 +14,9 @@ The first agent is compared with each of the others: the games only one of them 
 (exact McNemar) and the ratio of their run-out rates with a paired bootstrap interval (games
 resampled together). Prints a table, writes JSON (per-game outcomes included) and, with
 ``--png``, the paper's Fig. 6: the distribution of balls pocketed in a row, agents side by side;
-with ``--continuation``, position play stage by stage: of the games with k balls down in a row,
-the share that pocketed more (the first stage is the shot the break leaves, later ones the
-shots the player's own previous shot left).
+with ``--continuation``, position play stage by stage: of the games with k balls down in a row
+and their rack still to play, the share that pocketed another (the first stage is the first
+shot after the break, later ones the shots the player's own previous shot left).
 
     python benchmarks/compare_agents.py --agents rl mcts greedy --games 1000 --seed 2026 \\
         --json compare.json --png compare.png
@@ -86,8 +86,8 @@ def main():
     ap.add_argument(
         "--continuation",
         metavar="PNG",
-        help="position play stage by stage: the share of games with k balls down in a row that"
-        " pocketed more or ran out, with 95%% intervals",
+        help="position play stage by stage: the share of games with k balls down in a row"
+        " (their rack still to play) that pocketed another, with 95%% intervals",
     )
     ap.add_argument(
         "--side-by-side",

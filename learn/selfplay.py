@@ -15,7 +15,7 @@ import numpy as np
 import torch
 
 from learn.agent import RLAgent
-from learn.nets import build_net, default_micros, repeatable_on
+from learn.nets import build_net, default_micros
 from learn.replay_buffer import Transition
 from ninepool_ti.game import play_run, play_runs, rules
 from ninepool_ti.physics import runtime
@@ -227,8 +227,7 @@ class Worker:
         torch.set_num_threads(max(1, threads))
         got = runtime.init(arch=arch, threads=threads)
         device = "cuda" if got == "cuda" and torch.cuda.is_available() else "cpu"
-        repeatable_on(device)
-        net = build_net(cfg.net).to(device)
+        net = build_net(cfg.net).to(device)  # RLAgent makes cuDNN repeatable on CUDA
         self.agent = RLAgent.from_config(net, cfg, noise=cfg.selfplay.noise, device=device)
         self.replay_tuples = cfg.selfplay.replay_tuples
         self.value_targets = cfg.selfplay.value_targets
