@@ -31,6 +31,7 @@ from ninepool_ti.agents.planner import EXPLORE_MAX
 from ninepool_ti.game.features import N_PLANES, H, W
 from ninepool_ti.game.value import load_value
 from ninepool_ti.io import read_text
+from ninepool_ti.physics.noise import SEED_MAX
 from search import SearchConfig
 
 
@@ -203,7 +204,7 @@ def _between(lo, hi):
     return (f"in [{lo}, {hi}]", lambda v: lo <= v <= hi)
 
 
-_SEED = ("in [0, 2**64)", lambda v: 0 <= v < 2**64)
+_SEED = ("in [0, 2**64)", lambda v: 0 <= v <= SEED_MAX)
 # Sizes past these would not fit this or any workstation's memory (the replay keeps about 70
 # bytes a tuple; a batch is drawn from the replay): one line at load, not an allocation
 # error minutes into a run that its checkpoint then repeats on every resume.

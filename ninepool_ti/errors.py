@@ -1,6 +1,13 @@
 """Errors a user can cause. The CLI prints them in one line and exits with status 2."""
 
+import numpy as np
+
 SHOWN_CHARS = 60  # a value or name quoted in a message is cut to this many characters
+
+
+def is_whole(x) -> bool:
+    """A whole number as the API takes one: a Python or numpy integer, not a bool."""
+    return isinstance(x, (int, np.integer)) and not isinstance(x, (bool, np.bool_))
 
 
 def brief(value) -> str:

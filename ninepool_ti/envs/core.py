@@ -29,7 +29,7 @@ from typing import Optional
 import numpy as np
 
 from ninepool_ti.agents.base import place_many
-from ninepool_ti.errors import ConfigError, InputError, NinepoolError
+from ninepool_ti.errors import ConfigError, InputError, NinepoolError, is_whole
 from ninepool_ti.game import features, rules
 from ninepool_ti.game.omega import macros_batch
 from ninepool_ti.game.runout import break_outcomes, break_setups
@@ -45,7 +45,7 @@ from ninepool_ti.physics.action import (
 )
 from ninepool_ti.physics.noise import FASTFIZ, NoiseModel, get_noise, noise_or_none
 from ninepool_ti.physics.params import DEFAULT
-from ninepool_ti.physics.shots import simulate_shots
+from ninepool_ti.physics.shots import real_array, simulate_shots
 from ninepool_ti.physics.table import SIZES, Table, make_table
 
 OBSERVATIONS = ("balls", "planes")
@@ -117,7 +117,7 @@ def parse_options(
         raise _bad("observation", f"must be one of {list(OBSERVATIONS)}", observation)
     if action not in ACTIONS:
         raise _bad("action", f"must be one of {list(ACTIONS)}", action)
-    if isinstance(max_macros, bool) or not isinstance(max_macros, (int, np.integer)):
+    if not is_whole(max_macros):
         raise _bad("max_macros", "must be a whole number >= 1", max_macros)
     if max_macros < 1:
         raise _bad("max_macros", "must be a whole number >= 1", max_macros)
@@ -147,10 +147,7 @@ def float_rows(x, k: int, what: str, fields: str) -> np.ndarray:
     expected: no strings, complex numbers, ragged lists or other shapes (a flat [5 k] is
     refused, not reshaped)."""
     try:
-        a = np.asarray(x)
-        if a.dtype.kind not in "biuf":
-            raise TypeError(f"got {type(x).__name__} of dtype {a.dtype}")
-        a = a.astype(np.float64)
+        a = real_array(x)
     except (TypeError, ValueError) as e:
         raise InputError(f"{what} must be numbers {fields}: {e}") from None
     if k == 1 and a.shape == (5,):  # one table's action, as the single env takes it

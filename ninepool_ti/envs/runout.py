@@ -50,7 +50,7 @@ from ninepool_ti.envs.core import (
     float_rows,
     parse_options,
 )
-from ninepool_ti.errors import ConfigError, InputError
+from ninepool_ti.errors import ConfigError, InputError, is_whole
 from ninepool_ti.game import features
 from ninepool_ti.game.search_game import MICRO_HIGH, MICRO_LOW
 
@@ -210,7 +210,7 @@ class NineBallRunOutVectorEnv(VectorEnv):
         render_mode=None,
         autoreset_mode=AutoresetMode.NEXT_STEP,
     ):
-        if isinstance(num_envs, bool) or not isinstance(num_envs, (int, np.integer)):
+        if not is_whole(num_envs):
             raise ConfigError(
                 f"NineBallRunOut: num_envs must be a whole number >= 1, not {num_envs!r}"
             )

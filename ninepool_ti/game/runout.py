@@ -27,12 +27,12 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from ninepool_ti.errors import ConfigError, InputError
+from ninepool_ti.errors import ConfigError, InputError, is_whole
 from ninepool_ti.game import rules
 from ninepool_ti.game.racks import OTHER_SPOTS, OTHERS, rack_spots
 from ninepool_ti.game.state import apply_verdict, new_game, place_cue_ball, play_shot
 from ninepool_ti.physics import runtime
-from ninepool_ti.physics.noise import noise_or_none
+from ninepool_ti.physics.noise import SEED_MAX, noise_or_none
 from ninepool_ti.physics.params import DEFAULT
 from ninepool_ti.physics.table import Table, make_table
 from search import run_batch, run_steps
@@ -284,7 +284,7 @@ def play_run_steps(
 
 def _whole(x, name: str, least: int) -> None:
     """A game's numbers (seed, game index, counts): whole, at least ``least``, below 2**64."""
-    if isinstance(x, bool) or not isinstance(x, (int, np.integer)) or not least <= x < 2**64:
+    if not is_whole(x) or not least <= x <= SEED_MAX:
         raise ConfigError(f"{name} must be a whole number in [{least}, 2**64), not {x!r}")
 
 

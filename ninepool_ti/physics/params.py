@@ -10,7 +10,7 @@ from dataclasses import asdict, dataclass, field, replace
 
 import numpy as np
 
-from ninepool_ti.errors import ConfigError, brief
+from ninepool_ti.errors import ConfigError, brief, is_whole
 from ninepool_ti.physics.kernels import layout as L
 
 BALL_BALL_MODELS = ("frictional_inelastic", "frictionless_elastic")
@@ -121,7 +121,7 @@ class PhysicsParams:
             raise ConfigError(f"cue.M and cue.end_mass must be > 0, not {c.M} and {c.end_mass}")
         if not b.R <= self.cushion_height < 2 * b.R:
             raise ConfigError("cushion_height must lie in [R, 2R)")
-        if isinstance(self.max_events, bool) or not isinstance(self.max_events, (int, np.integer)):
+        if not is_whole(self.max_events):
             raise ConfigError(f"max_events must be a whole number, not {self.max_events!r}")
         if not 1 <= self.max_events <= MAX_EVENTS_LIMIT:
             raise ConfigError(

@@ -12,14 +12,20 @@ from typing import Optional
 
 import numpy as np
 
-from ninepool_ti.errors import InputError
+from ninepool_ti.errors import InputError, is_whole
 from ninepool_ti.physics import runtime
 from ninepool_ti.physics.action import FIELDS, THETA_MAX, V0_MAX
 from ninepool_ti.physics.kernels import layout as L
 from ninepool_ti.physics.kernels.simulate import simulate_kernel
-from ninepool_ti.physics.noise import get_noise
+from ninepool_ti.physics.noise import SEED_MAX, get_noise
 from ninepool_ti.physics.params import DEFAULT, PhysicsParams
-from ninepool_ti.physics.table import BALL_IDS, PLACE_MESSAGES, PLACE_OK, Table, make_table
+from ninepool_ti.physics.table import (
+    BALL_IDS,
+    PLACE_MESSAGES,
+    PLACE_OK,
+    Table,
+    as_table,
+)
 
 _PAIRS = np.triu_indices(L.NB, 1)  # the 45 ball pairs (i < j)
 OVERLAP_TOL = 1e-9  # m: touching balls (a frozen rack) may overlap by rounding only
@@ -158,32 +164,35 @@ def validate_positions(balls, on_table, table: Table, R: float, clearance: float
 MAX_TRACE_LEN = 1 << 20  # points a ball's trace may keep (a shot has at most max_events)
 
 
-def _check_options(params, table, seed, trace, trace_len) -> None:
+def _check_options(params, seed, trace, trace_len) -> None:
     """simulate_shots' keyword arguments: one line naming the argument, before any work."""
     if not isinstance(params, PhysicsParams):
         raise InputError(f"params must be a PhysicsParams, not {params!r}", field="params")
-    if not isinstance(table, Table):
-        raise InputError(f"table must be a Table or '9ft'/'7ft', not {table!r}", field="table")
-    if isinstance(seed, bool) or not isinstance(seed, (int, np.integer)) or not 0 <= seed < 2**64:
+    if not is_whole(seed) or not 0 <= seed <= SEED_MAX:
         raise InputError(f"seed must be a whole number in [0, 2**64), not {seed!r}", field="seed")
     if trace:
-        ok = isinstance(trace_len, (int, np.integer)) and not isinstance(trace_len, bool)
-        if not ok or not 1 <= trace_len <= MAX_TRACE_LEN:
+        if not is_whole(trace_len) or not 1 <= trace_len <= MAX_TRACE_LEN:
             raise InputError(
                 f"trace_len must be a whole number in [1, {MAX_TRACE_LEN}], not {trace_len!r}",
                 field="trace_len",
             )
 
 
-def _floats(x, field: str) -> np.ndarray:
-    """x as float64, or one line: strings, complex numbers and ragged lists are refused."""
+def real_array(x) -> np.ndarray:
+    """``x`` as float64 (an array of them as it is); TypeError or ValueError saying why for
+    strings, complex numbers, objects and ragged lists, which numpy would coerce or refuse
+    with its own words."""
     if isinstance(x, np.ndarray) and x.dtype == np.float64:
         return x
+    a = np.asarray(x)
+    if a.dtype.kind not in "biuf":
+        raise TypeError(f"got {type(x).__name__} of dtype {a.dtype}")
+    return a.astype(np.float64)
+
+
+def _floats(x, field: str) -> np.ndarray:
     try:
-        a = np.asarray(x)
-        if a.dtype.kind not in "biuf":
-            raise TypeError(f"numbers of dtype {a.dtype}")
-        return a.astype(np.float64)
+        return real_array(x)
     except (TypeError, ValueError) as e:
         raise InputError(f"{field} must be real numbers: {e}", field=field) from None
 
@@ -227,10 +236,8 @@ def simulate_shots(
     Results of a shot do not depend on N, the thread count or run order.
     """
     params = DEFAULT if params is None else params
-    table = make_table("9ft") if table is None else table  # made once per process
-    if isinstance(table, str):
-        table = make_table(table)  # "9ft" or "7ft"
-    _check_options(params, table, seed, trace, trace_len)
+    table = as_table(table)  # the presets are made once per process
+    _check_options(params, seed, trace, trace_len)
     balls = _floats(balls, "balls")
     actions = np.ascontiguousarray(_floats(actions, "action"))
     on_table = np.asarray(on_table, dtype=bool)

@@ -267,6 +267,18 @@ def make_table(name: str = "9ft") -> Table:
     return _preset(name)
 
 
+def as_table(table) -> Table:
+    """What the API takes for a table: a Table, a preset's name ("9ft", "7ft") or None (the
+    9 ft table); anything else is an InputError naming ``table``."""
+    if table is None:
+        return make_table("9ft")
+    if isinstance(table, str):
+        return make_table(table)
+    if not isinstance(table, Table):
+        raise InputError(f"table must be a Table or '9ft'/'7ft', not {table!r}", field="table")
+    return table
+
+
 @functools.lru_cache(maxsize=None)
 def _preset(name: str) -> Table:
     raw = _load_9ft()

@@ -31,6 +31,7 @@ from ninepool_ti.physics import (
     validate_positions,
 )
 from ninepool_ti.physics.params import CUSHION_GEOMETRIES
+from ninepool_ti.physics.table import as_table
 
 MAX_CUT_DEG = 80.0  # direct shots and banks
 KICK_MAX_CUT_DEG = 70.0
@@ -505,9 +506,7 @@ def macros(balls, on_table, table: Table | str | None = None, **kw) -> list:
     ``table``: a Table or a preset's name ("9ft"). The position is checked first
     (``physics.validate_positions``: an InputError for a ball at NaN or off the cloth, two
     balls overlapping or no cue ball), as ``simulate_shots`` checks it."""
-    table = make_table(table) if isinstance(table, str) else (table or make_table("9ft"))
-    if not isinstance(table, Table):
-        raise InputError(f"table must be a Table or '9ft'/'7ft', not {table!r}", field="table")
+    table = as_table(table)
     try:
         b = np.asarray(balls, dtype=np.float64)
         on = np.asarray(on_table, dtype=bool)
