@@ -74,7 +74,8 @@ def child(fp: str, sizes: list, min_time: float) -> dict:
                     truncated=int(r.truncated.sum()),
                 )
             )
-    return dict(arch=arch, fp=fp, init_s=t_init, first_call_s=t_compile, rows=rows)
+    pinned = len(runtime.current()["pinned"])
+    return dict(arch=arch, fp=fp, init_s=t_init, first_call_s=t_compile, pinned=pinned, rows=rows)
 
 
 def run_child(fp: str, threads, sizes, min_time, cache: str | None) -> dict:
@@ -112,6 +113,8 @@ def main():
     results = dict(
         cold_compile_s=cold_run["first_call_s"],
         warm_compile_s=warm_run["first_call_s"],
+        warm_init_s=warm_run["init_s"],
+        pinned=bool(warm_run["pinned"]),
         arch=warm_run["arch"],
         cpu_count=os.cpu_count(),
         runs=[],
@@ -125,7 +128,9 @@ def main():
             results["runs"].append(r)
     print(
         f"arch {results['arch']}, {results['cpu_count']} cores; compile: cold "
-        f"{results['cold_compile_s']:.1f} s, warm {results['warm_compile_s']:.2f} s (first call)"
+        f"{results['cold_compile_s']:.1f} s, warm {results['warm_compile_s']:.2f} s (first call); "
+        f"import and init {results['warm_init_s']:.2f} s; workers "
+        f"{'pinned' if results['pinned'] else 'not pinned'}"
     )
     print(f"{'fp':4} {'thr':>3} {'kind':7} {'N':>6} {'shots/s':>10} {'ev/shot':>8} {'us/event':>9}")
     for r in results["runs"]:

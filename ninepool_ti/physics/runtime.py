@@ -5,7 +5,8 @@ Rules (docs/physics.md, "Taichi"): ask for CUDA and fall back to the CPU; never 
 fast_math off (on CUDA it makes f64 sqrt f32-precise).
 Environment: ``NINEPOOL_ARCH=cpu|cuda`` overrides the backend, ``NINEPOOL_FP=f32`` selects
 single precision for the whole process (benchmarks only), ``NINEPOOL_THREADS`` caps CPU
-threads and ``NINEPOOL_TI_CACHE`` moves the kernel cache.
+threads, ``NINEPOOL_TI_CACHE`` moves the kernel cache and ``NINEPOOL_PIN_THREADS=0`` leaves
+Taichi's CPU workers unpinned (``pinning``).
 
 Taichi compiles a kernel on its first launch in a process: a few seconds for the physics on a
 cold offline cache (Taichi's own IR passes are off on the CPU, ``init``), about a second from
@@ -37,9 +38,10 @@ os.environ.setdefault("ENABLE_TAICHI_HEADER_PRINT", "False")
 import taichi as ti  # noqa: E402
 
 from ninepool_ti.errors import ConfigError  # noqa: E402
+from ninepool_ti.physics import pinning  # noqa: E402
 from ninepool_ti.physics.kernels import layout  # noqa: E402
 
-_STATE = {"arch": None, "fp": None, "threads": None}
+_STATE = {"arch": None, "fp": None, "threads": None, "pinned": {}}
 
 COMPILE_NOTICE = "ninepool: compiling the Taichi kernels on first use (a few seconds, then cached)"
 _LAUNCHED = set()  # kernel variants launched in this process
@@ -100,6 +102,14 @@ def _env_threads(text: str) -> int:
     return n
 
 
+def _env_pin(text: str) -> bool:
+    """NINEPOOL_PIN_THREADS as a switch (1: pin Taichi's CPU workers, 0: leave them), else one
+    line."""
+    if text not in ("0", "1"):
+        raise ConfigError(f"NINEPOOL_PIN_THREADS must be 0 or 1, not {text[:40]!r}")
+    return text == "1"
+
+
 def _writable_cache(path: str) -> str:
     """NINEPOOL_TI_CACHE where a file can be written in it (made if missing), else one line:
     Taichi itself finds out only when it writes the cache at exit, and crashes there."""
@@ -138,6 +148,7 @@ def init(arch: str | None = None, fp: str | None = None, threads: int | None = N
         return _STATE["arch"]
     if threads is None and os.environ.get("NINEPOOL_THREADS"):
         threads = _env_threads(os.environ["NINEPOOL_THREADS"])
+    pin = _env_pin(os.environ.get("NINEPOOL_PIN_THREADS") or "1")
     kwargs = dict(
         default_fp=ti.f64 if want_fp == "f64" else ti.f32,
         default_ip=ti.i32,
@@ -150,6 +161,7 @@ def init(arch: str | None = None, fp: str | None = None, threads: int | None = N
     if os.environ.get("NINEPOOL_TI_CACHE"):
         # A separate kernel cache (the benchmark's cold-compile measurement uses an empty one).
         kwargs["offline_cache_file_path"] = _writable_cache(os.environ["NINEPOOL_TI_CACHE"])
+    before = pinning.threads_now()
     # ti.init prints a banner on stdout; keep stdout for our own output (JSON, tables).
     with contextlib.redirect_stdout(io.StringIO()):
         if want == "cpu":
@@ -178,6 +190,8 @@ def init(arch: str | None = None, fp: str | None = None, threads: int | None = N
     _STATE["arch"] = name
     _STATE["fp"] = want_fp
     _STATE["threads"] = int(ti.lang.impl.current_cfg().cpu_max_num_threads)
+    pin = pin and name == "cpu"
+    _STATE["pinned"] = pinning.pin_workers(before, _STATE["threads"], TASK_ITEMS) if pin else {}
     return name
 
 
@@ -216,7 +230,8 @@ def task_stride(n: int, now: dict) -> int:
 
 def current() -> dict:
     """The arch, precision and CPU thread count in use (``arch``, ``fp``, ``threads``), or
-    Nones before ``init``."""
+    Nones before ``init``, and ``pinned``: {worker thread id: cpu} of Taichi's CPU workers
+    (``pinning``; empty where none was pinned)."""
     return dict(_STATE)
 
 

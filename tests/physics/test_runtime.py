@@ -114,6 +114,10 @@ def test_bad_thread_counts_and_cache_folders_are_one_line_before_taichi_starts(t
     for bad in ("abc", "-1", "0", "1.5"):
         with pytest.raises(ConfigError, match="NINEPOOL_THREADS must be a whole number"):
             runtime._env_threads(bad)
+    assert runtime._env_pin("0") is False and runtime._env_pin("1") is True
+    for bad in ("yes", "", "2", "off"):
+        with pytest.raises(ConfigError, match="NINEPOOL_PIN_THREADS must be 0 or 1"):
+            runtime._env_pin(bad)
     good = tmp_path / "new" / "cache"
     assert runtime._writable_cache(str(good)) == str(good) and good.is_dir()
     assert list(good.iterdir()) == []  # the probe leaves nothing behind

@@ -1,0 +1,95 @@
+"""Pin each of Taichi's CPU worker threads to its own core (Linux).
+
+Taichi's CPU thread pool sleeps between launches and is woken for each one. Linux places a
+waking thread on or near the CPU that woke it, so after a spell of serial work both workers of
+a 2-core machine were found stacked on one CPU, and they stayed there as long as launches were
+short (a few ms): the load balancer never got round to moving one. A batch of 64 shots then ran
+on one core at half the rate it runs at when the two workers are apart, or at full rate, from
+one run to the next (docs/physics.md, "Small batches: the workers pinned"). Pinning worker k
+to the k-th CPU this process may use keeps them apart.
+
+The workers are found by what they do: threads started since ``ti.init`` that run while a
+short parallel kernel does (``/proc/self/task/*/schedstat``). Nothing is pinned where that
+cannot be read, where fewer or more threads than Taichi's thread count are seen, with one
+thread, off the CPU, or with ``NINEPOOL_PIN_THREADS=0`` (``runtime.init`` reads it). Results
+do not depend on it: which thread runs a shot never changes a bit of it.
+"""
+
+import os
+import threading
+
+import numpy as np
+import taichi as ti
+
+
+def threads_now() -> set[int]:
+    """The thread ids of this process (empty where /proc cannot be read)."""
+    try:
+        return {int(t) for t in os.listdir("/proc/self/task")}
+    except OSError:
+        return set()
+
+
+def _cpu_ns(tids) -> dict[int, int]:
+    out = {}
+    for t in tids:
+        try:
+            with open(f"/proc/self/task/{t}/schedstat") as f:
+                out[t] = int(f.read().split()[0])
+        except (OSError, ValueError, IndexError):
+            pass
+    return out
+
+
+@ti.kernel
+def _busy(out: ti.types.ndarray(), reps: ti.i32):
+    for i in range(out.shape[0]):
+        x = 0.0
+        for _ in range(reps):
+            x = x * 0.999 + 1.0
+        out[i] = x
+
+
+def find_workers(before: set[int], threads: int, task_items: int, tries: int = 4) -> list[int]:
+    """Ids of the ``threads`` threads, started since ``before`` (the threads before
+    ``ti.init``), that run a parallel launch, busiest first, or [] if they cannot all be
+    seen. ``task_items``: iterations per task of Taichi's CPU range-for (runtime.TASK_ITEMS)."""
+    buf = np.zeros(task_items * 8 * threads)  # eight tasks a worker
+    reps = 2000
+    _busy(buf, 1)  # compiles it; Taichi may start its pool at the first launch
+    cand = sorted(threads_now() - before - {threading.get_native_id()})
+    if len(cand) < threads:
+        return []
+    for _ in range(tries):
+        before = _cpu_ns(cand)
+        _busy(buf, reps)
+        after = _cpu_ns(cand)
+        ran = sorted((after[t] - before[t], t) for t in before if t in after)
+        ran = [t for d, t in reversed(ran) if d > 0]
+        if len(ran) == threads:
+            return ran
+        if len(ran) > threads:
+            return []  # more threads ran than Taichi has workers: not sure which they are
+        reps *= 4  # a worker woke too late to get a task: longer tasks
+    return []
+
+
+def pin_workers(before: set[int], threads: int, task_items: int) -> dict[int, int]:
+    """Pin Taichi's ``threads`` CPU workers (threads started since ``before``, the threads
+    before ``ti.init``) one to a CPU of this process's affinity; returns {thread id: cpu},
+    empty where nothing was pinned."""
+    if threads < 2 or not hasattr(os, "sched_setaffinity"):
+        return {}
+    cpus = sorted(os.sched_getaffinity(0))
+    if len(cpus) < 2:
+        return {}
+    workers = find_workers(before, threads, task_items)
+    pinned = {}
+    for k, t in enumerate(workers):
+        cpu = cpus[k % len(cpus)]
+        try:
+            os.sched_setaffinity(t, {cpu})
+        except OSError:
+            continue
+        pinned[t] = cpu
+    return pinned

@@ -1,0 +1,87 @@
+"""Taichi's CPU workers are pinned one to a core (physics/pinning.py): the threads pinned are
+the ones that run a parallel launch, each on its own CPU, and results are the same unpinned."""
+
+import json
+import os
+import subprocess
+import sys
+
+import pytest
+
+pytestmark = pytest.mark.skipif(
+    not hasattr(os, "sched_getaffinity")
+    or len(os.sched_getaffinity(0)) < 2
+    or not os.path.exists("/proc/self/schedstat"),
+    reason="pinning needs Linux's per-thread affinity and CPU times, and at least two CPUs",
+)
+
+_CHILD = r"""
+import hashlib, json, os, threading, numpy as np
+from ninepool_ti import runtime, simulate_shots
+from ninepool_ti.game import random_actions, random_layouts
+runtime.init()
+def ns():
+    out = {}
+    for t in os.listdir("/proc/self/task"):
+        with open(f"/proc/self/task/{t}/schedstat") as f:
+            out[int(t)] = int(f.read().split()[0])
+    return out
+rng = np.random.default_rng(5)
+balls, act = random_layouts(2048, rng), random_actions(2048, rng)
+on = np.ones((2048, 10), bool)
+simulate_shots(balls[:64], on[:64], act[:64])  # compiled before the count
+before = ns()
+r = simulate_shots(balls, on, act)
+after = ns()
+main = threading.get_native_id()
+ran = sorted(t for t in after if t != main and after[t] - before.get(t, 0) > 0)
+print(json.dumps(dict(
+    pinned={str(t): c for t, c in runtime.current()["pinned"].items()},
+    affinity={t: sorted(os.sched_getaffinity(int(t))) for t in os.listdir("/proc/self/task")},
+    ran=ran, main=main, cpus=sorted(os.sched_getaffinity(0)),
+    digest=hashlib.sha256(r.final_xy.tobytes() + r.n_events.tobytes()).hexdigest())))
+"""
+
+
+def _child(**env):
+    out = subprocess.run(
+        [sys.executable, "-c", _CHILD],
+        env={**os.environ, "NINEPOOL_ARCH": "cpu", **env},
+        capture_output=True,
+        text=True,
+        check=True,
+    )
+    return json.loads(out.stdout.strip().splitlines()[-1])
+
+
+def test_the_workers_that_run_a_launch_are_pinned_each_to_its_own_cpu():
+    got = _child(NINEPOOL_THREADS="2")
+    pinned = {int(t): c for t, c in got["pinned"].items()}
+    assert len(pinned) == 2
+    assert got["main"] not in pinned
+    # The threads pinned are exactly those that ran the 2,048-shot launch.
+    assert sorted(pinned) == got["ran"]
+    assert sorted(pinned.values()) == got["cpus"][:2]
+    for t, cpu in pinned.items():
+        assert got["affinity"][str(t)] == [cpu]
+    # Nothing else is pinned: the main thread keeps every CPU.
+    assert got["affinity"][str(got["main"])] == got["cpus"]
+
+    off = _child(NINEPOOL_THREADS="2", NINEPOOL_PIN_THREADS="0")
+    assert off["pinned"] == {}
+    assert all(a == off["cpus"] for a in off["affinity"].values())
+    assert len(off["ran"]) == 2
+    assert off["digest"] == got["digest"]  # the same results to the bit
+
+    one = _child(NINEPOOL_THREADS="1")
+    assert one["pinned"] == {}
+    assert one["digest"] == got["digest"]
+
+
+def test_more_workers_than_cpus_go_round_them():
+    cpus = len(os.sched_getaffinity(0))
+    got = _child(NINEPOOL_THREADS=str(cpus + 1))
+    pinned = {int(t): c for t, c in got["pinned"].items()}
+    assert len(pinned) == cpus + 1
+    counts = {c: list(pinned.values()).count(c) for c in got["cpus"]}
+    assert sorted(counts.values()) == [1] * (cpus - 1) + [2]
