@@ -105,8 +105,10 @@ def main():
     # states, parallel for more: aim_kernel.SERIAL_MAX_STATES).
     from ninepool_ti.game import macros_batch
     from ninepool_ti.game.omega.kernel import SERIAL_MAX_STATES
+    from ninepool_ti.physics import runtime
 
-    for s in (1, SERIAL_MAX_STATES + 1):
+    runtime.init()
+    for s in (1, runtime.serial_max(SERIAL_MAX_STATES, runtime.current()) + 1):
         lay = np.repeat(states[0].balls[None], s, 0)
         macros_batch(lay, np.repeat(states[0].on_table[None], s, 0), table, backend="kernel")
     # ... and both physics instances (a single shot runs serialised: runtime.serial_launch).

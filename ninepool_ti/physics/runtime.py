@@ -195,14 +195,26 @@ def init(arch: str | None = None, fp: str | None = None, threads: int | None = N
     return name
 
 
+# Where Taichi's CPU workers are not pinned (pinning.py), batches of up to this many items run
+# serialised whatever a kernel's own bound: two unpinned workers often share one CPU, and a
+# parallel launch then lost to a serial one up to 12 shots or more (docs/physics.md).
+UNPINNED_SERIAL_MAX = 12
+
+
+def serial_max(max_serial: int, now: dict) -> int:
+    """The most items a CPU launch runs serialised: a kernel's own ``max_serial`` (measured
+    with the workers pinned), at least ``UNPINNED_SERIAL_MAX`` where they are not."""
+    return max_serial if now.get("pinned") else max(max_serial, UNPINNED_SERIAL_MAX)
+
+
 def serial_launch(n: int, now: dict, max_serial: int = 1) -> bool:
     """Whether a kernel launch over ``n`` items (shots, states) runs serialised on the calling
-    thread: on the CPU, for up to ``max_serial`` items (1 for physics; the Omega kernel
-    passes its own), or for any number where Taichi has one thread. ``now`` is
-    ``current()``. A parallel CPU launch costs more than a serial one and slows the Python after
-    it (figures in docs/search.md). The serial variant is a second compiled instance of the same
-    kernel body, so results do not depend on which ran (tests/physics/test_determinism.py)."""
-    return now["arch"] == "cpu" and (n <= max_serial or now["threads"] == 1)
+    thread: on the CPU, for up to ``serial_max(max_serial, now)`` items (each kernel passes its
+    own bound), or for any number where Taichi has one thread. ``now`` is ``current()``. A
+    parallel CPU launch costs more than a serial one and slows the Python after it (figures in
+    docs/search.md). The serial variant is a second compiled instance of the same kernel body,
+    so results do not depend on which ran (tests/physics/test_determinism.py)."""
+    return now["arch"] == "cpu" and (n <= serial_max(max_serial, now) or now["threads"] == 1)
 
 
 TASK_ITEMS = 512  # iterations per task of Taichi 1.7's CPU range-for over a runtime bound

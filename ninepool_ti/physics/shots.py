@@ -292,10 +292,11 @@ def simulate_shots(
     return ShotResults(**out, actions=actions, table=table, params=params)
 
 
-# Batches up to this many shots run serialised on the calling thread (CPU): on this project's
-# 2-core machine a serial launch runs 2 to 8 shots 1.1-1.6x faster than a parallel one, which
-# wins from 16 shots (1.1x) and 32 (1.5x) (docs/physics.md, "Small batches").
-SERIAL_MAX_SHOTS = 12
+# Batches up to this many shots run serialised on the calling thread (CPU; 12 where Taichi's
+# workers are not pinned, runtime.serial_max): on this project's 2-core machine, workers
+# pinned, a parallel launch runs 3 or 4 shots at 0.93-0.98x a serial one and wins from 5
+# (1.1x; 1.2x at 8) (docs/physics.md, "Small batches: the workers pinned").
+SERIAL_MAX_SHOTS = 4
 
 # Batches up to this many shots reuse the buffers below; larger ones (where a launch's fixed
 # cost is negligible) get arrays of their own, freed after the call.

@@ -150,14 +150,16 @@ def test_the_serial_kernel_gives_the_parallel_one_s_macros():
     # as the same states inside a batch big enough to run in parallel, and as numpy.
     from ninepool_ti.game.omega.kernel import SERIAL_MAX_STATES
 
+    runtime.init()
+    most = runtime.serial_max(SERIAL_MAX_STATES, runtime.current())
     _bits_as_numpy_only_on_the_cpu()
     rng = np.random.default_rng(8)
     b = random_layouts(200, rng)
     on = rng.random((200, 10)) < 0.6
     on[:, 0] = True
     big = macros_batch(b, on, T, max_per_state=8, backend="kernel")
-    for lo in range(0, 200, SERIAL_MAX_STATES):
-        hi = lo + SERIAL_MAX_STATES
+    for lo in range(0, 200, most):
+        hi = lo + most
         small = macros_batch(b[lo:hi], on[lo:hi], T, max_per_state=8, backend="kernel")
         ref = macros_batch(b[lo:hi], on[lo:hi], T, max_per_state=8, backend="numpy")
         assert _signature(small) == _signature(big[lo:hi]) == _signature(ref)

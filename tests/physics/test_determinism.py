@@ -73,11 +73,16 @@ def test_which_launches_run_serialised():
     # batch on several threads, and anything on CUDA, runs in parallel.
     from ninepool_ti.physics.runtime import serial_launch
 
-    cpu2 = {"arch": "cpu", "fp": "f64", "threads": 2}
+    cpu2 = {"arch": "cpu", "fp": "f64", "threads": 2, "pinned": {101: 0, 102: 1}}
     assert serial_launch(1, cpu2) and not serial_launch(2, cpu2)
     assert serial_launch(64, dict(cpu2, threads=1))
     assert not serial_launch(1, dict(cpu2, arch="cuda"))
     assert serial_launch(12, cpu2, max_serial=12) and not serial_launch(13, cpu2, max_serial=12)
+    # A kernel's own bound holds where the workers are pinned; unpinned, 12 at least.
+    unpinned = dict(cpu2, pinned={})
+    assert serial_launch(4, cpu2, max_serial=4) and not serial_launch(5, cpu2, max_serial=4)
+    assert serial_launch(12, unpinned, max_serial=4) and not serial_launch(13, unpinned, 4)
+    assert serial_launch(12, unpinned) and not serial_launch(20, unpinned, max_serial=16)
 
 
 def test_simulate_shots_launches_the_instance_serial_launch_picks(monkeypatch, random_batch):
@@ -94,7 +99,9 @@ def test_simulate_shots_launches_the_instance_serial_launch_picks(monkeypatch, r
 
     monkeypatch.setattr(shots, "_launch", spy)
     balls, on, act = random_batch
-    sizes = (1, 2, shots.SERIAL_MAX_SHOTS, shots.SERIAL_MAX_SHOTS + 1, 64)
+    runtime.init()
+    most = runtime.serial_max(shots.SERIAL_MAX_SHOTS, runtime.current())
+    sizes = (1, 2, most, most + 1, 64)
     for n in sizes:
         simulate_shots(balls[:n], on[:n], act[:n])
     want = [serial_launch(n, runtime.current(), shots.SERIAL_MAX_SHOTS) for n in sizes]
@@ -220,4 +227,4 @@ def test_results_do_not_depend_on_the_stride(monkeypatch, random_batch, breaks_b
             base = r
         for k, v in _all_arrays(base).items():
             assert np.array_equal(v, _all_arrays(r)[k]), (stride, k)
-    assert len(balls) > shots.SERIAL_MAX_SHOTS  # the parallel instance ran
+    assert len(balls) > runtime.serial_max(shots.SERIAL_MAX_SHOTS, runtime.current())  # parallel

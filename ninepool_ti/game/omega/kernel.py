@@ -31,9 +31,10 @@ N_CAND = 108
 CUT_SLACK = 1e-6
 
 N_PATH = 6  # most points in a candidate's path (a combination)
-# Up to this many states the kernel runs serialised on the CPU: below it a parallel launch's
-# overhead outweighs the work (the break-even measured and derived in docs/search.md).
-SERIAL_MAX_STATES = 12
+# Up to this many states the kernel runs serialised on the CPU (12 where Taichi's workers are
+# not pinned, runtime.serial_max): below it a parallel launch's overhead outweighs the work
+# (the break-even measured in docs/search.md: 7 states on 2 pinned threads).
+SERIAL_MAX_STATES = 7
 # Kind codes of the candidate blocks (index into omega.macro.KINDS).
 DIRECT, BANK, KICK, COMBO = 0, 1, 2, 3
 # Launch cost grows with the number of ndarray arguments (11-27 us each here, docs/physics.md,
