@@ -5,8 +5,8 @@ waking thread on or near the CPU that woke it, so after a spell of serial work b
 a 2-core machine were found stacked on one CPU, and they stayed there as long as launches were
 short (a few ms): the load balancer never got round to moving one. A batch of 64 shots then ran
 on one core at half the rate it runs at when the two workers are apart, or at full rate, from
-one run to the next (docs/physics.md, "Small batches: the workers pinned"). Pinning worker k
-to the k-th CPU this process may use keeps them apart.
+one run to the next (docs/physics.md, "Small batches: the workers pinned"). Giving each worker
+its own CPUs (``cpu_groups``: one each on a 2-core machine) keeps them apart.
 
 The workers are found by what they do: threads started since ``ti.init`` that run while a
 short parallel kernel does (``/proc/self/task/*/schedstat``). Nothing is pinned where that
@@ -74,10 +74,20 @@ def find_workers(before: set[int], threads: int, task_items: int, tries: int = 4
     return []
 
 
-def pin_workers(before: set[int], threads: int, task_items: int) -> dict[int, int]:
+def cpu_groups(cpus: list[int], threads: int) -> list[tuple[int, ...]]:
+    """Disjoint sets of ``cpus`` for ``threads`` workers: every ``threads``-th CPU from the
+    k-th for worker k while there are CPUs enough (on 2 CPUs, one each; on 16 with 2 workers,
+    the even and the odd ones, so that other processes' workers still spread over all of
+    them), else one CPU each, round the CPUs."""
+    if threads <= len(cpus):
+        return [tuple(cpus[k::threads]) for k in range(threads)]
+    return [(cpus[k % len(cpus)],) for k in range(threads)]
+
+
+def pin_workers(before: set[int], threads: int, task_items: int) -> dict[int, tuple]:
     """Pin Taichi's ``threads`` CPU workers (threads started since ``before``, the threads
-    before ``ti.init``) one to a CPU of this process's affinity; returns {thread id: cpu},
-    empty where nothing was pinned."""
+    before ``ti.init``) each to its own group of this process's CPUs (``cpu_groups``); returns
+    {thread id: CPUs}, empty where nothing was pinned."""
     if threads < 2 or not hasattr(os, "sched_setaffinity"):
         return {}
     cpus = sorted(os.sched_getaffinity(0))
@@ -85,11 +95,10 @@ def pin_workers(before: set[int], threads: int, task_items: int) -> dict[int, in
         return {}
     workers = find_workers(before, threads, task_items)
     pinned = {}
-    for k, t in enumerate(workers):
-        cpu = cpus[k % len(cpus)]
+    for t, group in zip(workers, cpu_groups(cpus, threads)):
         try:
-            os.sched_setaffinity(t, {cpu})
+            os.sched_setaffinity(t, set(group))
         except OSError:
             continue
-        pinned[t] = cpu
+        pinned[t] = group
     return pinned

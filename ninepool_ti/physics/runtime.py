@@ -242,8 +242,8 @@ def task_stride(n: int, now: dict) -> int:
 
 def current() -> dict:
     """The arch, precision and CPU thread count in use (``arch``, ``fp``, ``threads``), or
-    Nones before ``init``, and ``pinned``: {worker thread id: cpu} of Taichi's CPU workers
-    (``pinning``; empty where none was pinned)."""
+    Nones before ``init``, and ``pinned``: {worker thread id: its CPUs} of Taichi's CPU
+    workers (``pinning``; empty where none was pinned)."""
     return dict(_STATE)
 
 

@@ -1,5 +1,5 @@
-"""Taichi's CPU workers are pinned one to a core (physics/pinning.py): the threads pinned are
-the ones that run a parallel launch, each on its own CPU, and results are the same unpinned."""
+"""Taichi's CPU workers are pinned apart (physics/pinning.py): the threads pinned are the ones
+that run a parallel launch, each on CPUs of its own, and results are the same unpinned."""
 
 import json
 import os
@@ -36,7 +36,7 @@ after = ns()
 main = threading.get_native_id()
 ran = sorted(t for t in after if t != main and after[t] - before.get(t, 0) > 0)
 print(json.dumps(dict(
-    pinned={str(t): c for t, c in runtime.current()["pinned"].items()},
+    pinned={str(t): list(c) for t, c in runtime.current()["pinned"].items()},
     affinity={t: sorted(os.sched_getaffinity(int(t))) for t in os.listdir("/proc/self/task")},
     ran=ran, main=main, cpus=sorted(os.sched_getaffinity(0)),
     digest=hashlib.sha256(r.final_xy.tobytes() + r.n_events.tobytes()).hexdigest())))
@@ -54,16 +54,17 @@ def _child(**env):
     return json.loads(out.stdout.strip().splitlines()[-1])
 
 
-def test_the_workers_that_run_a_launch_are_pinned_each_to_its_own_cpu():
+def test_the_workers_that_run_a_launch_are_pinned_each_to_cpus_of_its_own():
     got = _child(NINEPOOL_THREADS="2")
     pinned = {int(t): c for t, c in got["pinned"].items()}
     assert len(pinned) == 2
     assert got["main"] not in pinned
     # The threads pinned are exactly those that ran the 2,048-shot launch.
     assert sorted(pinned) == got["ran"]
-    assert sorted(pinned.values()) == got["cpus"][:2]
-    for t, cpu in pinned.items():
-        assert got["affinity"][str(t)] == [cpu]
+    a, b = pinned.values()
+    assert not set(a) & set(b) and sorted(a + b) == got["cpus"]  # apart, and every CPU used
+    for t, cpus in pinned.items():
+        assert got["affinity"][str(t)] == cpus
     # Nothing else is pinned: the main thread keeps every CPU.
     assert got["affinity"][str(got["main"])] == got["cpus"]
 
@@ -83,5 +84,17 @@ def test_more_workers_than_cpus_go_round_them():
     got = _child(NINEPOOL_THREADS=str(cpus + 1))
     pinned = {int(t): c for t, c in got["pinned"].items()}
     assert len(pinned) == cpus + 1
-    counts = {c: list(pinned.values()).count(c) for c in got["cpus"]}
+    assert all(len(c) == 1 for c in pinned.values())
+    counts = {c: [g[0] for g in pinned.values()].count(c) for c in got["cpus"]}
     assert sorted(counts.values()) == [1] * (cpus - 1) + [2]
+
+
+def test_cpu_groups_are_disjoint_and_cover_the_cpus():
+    from ninepool_ti.physics.pinning import cpu_groups
+
+    assert cpu_groups([0, 1], 2) == [(0,), (1,)]
+    # Two workers on 16 CPUs: the even and the odd ones, not CPUs 0 and 1 only (other
+    # processes' workers spread over all of them).
+    assert cpu_groups(list(range(16)), 2) == [tuple(range(0, 16, 2)), tuple(range(1, 16, 2))]
+    assert cpu_groups([2, 5, 7], 2) == [(2, 7), (5,)]
+    assert cpu_groups([0, 1], 3) == [(0,), (1,), (0,)]
