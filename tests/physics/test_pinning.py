@@ -8,10 +8,17 @@ import sys
 
 import pytest
 
+
+def _can_pin() -> bool:
+    try:
+        os.sched_setaffinity(0, os.sched_getaffinity(0))  # allowed here (not in every sandbox)
+    except (AttributeError, OSError):
+        return False
+    return len(os.sched_getaffinity(0)) >= 2 and os.path.exists("/proc/self/schedstat")
+
+
 pytestmark = pytest.mark.skipif(
-    not hasattr(os, "sched_getaffinity")
-    or len(os.sched_getaffinity(0)) < 2
-    or not os.path.exists("/proc/self/schedstat"),
+    not _can_pin(),
     reason="pinning needs Linux's per-thread affinity and CPU times, and at least two CPUs",
 )
 
