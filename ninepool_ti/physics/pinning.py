@@ -10,11 +10,15 @@ its own CPUs (``cpu_groups``: one each on a 2-core machine) keeps them apart.
 
 The workers are found by what they do: threads started since ``ti.init`` that run while a
 short parallel kernel does (``/proc/self/task/*/schedstat``). Nothing is pinned where that
-cannot be read, where fewer or more threads than Taichi's thread count are seen, with one
-thread, off the CPU, or with ``NINEPOOL_PIN_THREADS=0`` (``runtime.init`` reads it). Results
-do not depend on it: which thread runs a shot never changes a bit of it.
+cannot be read (it gives up after one launch), where fewer or more threads than Taichi's
+thread count are seen in four launches (another thread busy throughout, say), where an
+affinity cannot be set, with one thread, off the CPU, or with ``NINEPOOL_PIN_THREADS=0``
+(``runtime.init`` reads it); ``runtime.current()["pinned"]`` is then empty and small batches
+run serialised up to 12 items (``runtime.serial_max``). Results do not depend on it: which
+thread runs a shot never changes a bit of it.
 """
 
+import contextlib
 import os
 import threading
 
@@ -50,27 +54,34 @@ def _busy(out: ti.types.ndarray(), reps: ti.i32):
         out[i] = x
 
 
-def find_workers(before: set[int], threads: int, task_items: int, tries: int = 4) -> list[int]:
+def find_workers(
+    before: set[int], threads: int, cpus: int, task_items: int, tries: int = 4
+) -> list[int]:
     """Ids of the ``threads`` threads, started since ``before`` (the threads before
     ``ti.init``), that run a parallel launch, busiest first, or [] if they cannot all be
-    seen. ``task_items``: iterations per task of Taichi's CPU range-for (runtime.TASK_ITEMS)."""
-    buf = np.zeros(task_items * 8 * threads)  # eight tasks a worker
+    seen. ``cpus``: how many CPUs the process may use; ``task_items``: iterations per task of
+    Taichi's CPU range-for (runtime.TASK_ITEMS)."""
+    # Eight tasks for each worker that can run at once: every worker is woken for a launch
+    # (and so runs) whether or not it gets a task.
+    buf = np.zeros(task_items * 8 * max(1, min(threads, cpus)))
     reps = 2000
     _busy(buf, 1)  # compiles it; Taichi may start its pool at the first launch
     cand = sorted(threads_now() - before - {threading.get_native_id()})
     if len(cand) < threads:
         return []
     for _ in range(tries):
-        before = _cpu_ns(cand)
+        start = _cpu_ns(cand)
         _busy(buf, reps)
-        after = _cpu_ns(cand)
-        ran = sorted((after[t] - before[t], t) for t in before if t in after)
+        end = _cpu_ns(cand)
+        ran = sorted((end[t] - start[t], t) for t in start if t in end)
         ran = [t for d, t in reversed(ran) if d > 0]
+        if not ran:
+            return []  # no thread's CPU time is seen to grow: nothing to go by here
         if len(ran) == threads:
             return ran
-        if len(ran) > threads:
-            return []  # more threads ran than Taichi has workers: not sure which they are
-        reps *= 4  # a worker woke too late to get a task: longer tasks
+        if len(ran) < threads:
+            reps *= 4  # a worker not yet scheduled when the launch ended: a longer launch
+        # More threads than Taichi's workers ran (another thread was busy): try again.
     return []
 
 
@@ -90,15 +101,21 @@ def pin_workers(before: set[int], threads: int, task_items: int) -> dict[int, tu
     {thread id: CPUs}, empty where nothing was pinned."""
     if threads < 2 or not hasattr(os, "sched_setaffinity"):
         return {}
-    cpus = sorted(os.sched_getaffinity(0))
+    try:
+        cpus = sorted(os.sched_getaffinity(0))
+    except OSError:
+        return {}
     if len(cpus) < 2:
         return {}
-    workers = find_workers(before, threads, task_items)
+    workers = find_workers(before, threads, len(cpus), task_items)
     pinned = {}
     for t, group in zip(workers, cpu_groups(cpus, threads)):
         try:
             os.sched_setaffinity(t, set(group))
-        except OSError:
-            continue
+        except OSError:  # all or nothing: give back the CPUs of those already pinned
+            for u in pinned:
+                with contextlib.suppress(OSError):
+                    os.sched_setaffinity(u, set(cpus))
+            return {}
         pinned[t] = group
     return pinned
