@@ -1,4 +1,4 @@
-"""Pin each of Taichi's CPU worker threads to its own core (Linux).
+"""Keep Taichi's CPU worker threads apart: each on CPUs of its own (Linux).
 
 Taichi's CPU thread pool sleeps between launches and is woken for each one. Linux places a
 waking thread on or near the CPU that woke it, so after a spell of serial work both workers of
