@@ -117,9 +117,7 @@ def parse_options(
         raise _bad("observation", f"must be one of {list(OBSERVATIONS)}", observation)
     if action not in ACTIONS:
         raise _bad("action", f"must be one of {list(ACTIONS)}", action)
-    if not is_whole(max_macros):
-        raise _bad("max_macros", "must be a whole number >= 1", max_macros)
-    if max_macros < 1:
+    if not is_whole(max_macros) or max_macros < 1:
         raise _bad("max_macros", "must be a whole number >= 1", max_macros)
     if render_mode is not None and render_mode not in RENDER_MODES:
         raise _bad("render_mode", f"must be None or one of {list(RENDER_MODES)}", render_mode)

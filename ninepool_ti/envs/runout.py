@@ -210,11 +210,7 @@ class NineBallRunOutVectorEnv(VectorEnv):
         render_mode=None,
         autoreset_mode=AutoresetMode.NEXT_STEP,
     ):
-        if not is_whole(num_envs):
-            raise ConfigError(
-                f"NineBallRunOut: num_envs must be a whole number >= 1, not {num_envs!r}"
-            )
-        if num_envs < 1:
+        if not is_whole(num_envs) or num_envs < 1:
             raise ConfigError(
                 f"NineBallRunOut: num_envs must be a whole number >= 1, not {num_envs!r}"
             )
