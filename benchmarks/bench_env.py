@@ -7,6 +7,11 @@ breaks (about 79 events) cost several random shots (about 17). Steps/s counts ev
 step, reset steps included, the same way for both. The two are stepped in turns, so that on a
 shared machine they see the same load. Prints a table and writes JSON.
 
+The last column is the ceiling this machine puts on the ratio: the sync env's time per table
+step over the vector env's time inside its kernel launches per table step, which is what the
+vector env would take with no host code at all. Where it is below a target, no host-side work
+can reach that target: only cheaper physics or more parallel hardware can.
+
     python benchmarks/bench_env.py [--sizes 1 64 1024] [--action shot|macro]
         [--observation balls|planes] [--min-time 3] [--json out.json]
 """
@@ -25,6 +30,30 @@ import ninepool_ti.envs  # noqa: F401  (registers the environment)
 ENV_ID = "ninepool/NineBallRunOut-v0"
 
 
+class LaunchClock:
+    """Seconds inside the physics kernel's launches (``shots._launch``), charged to the Timer
+    whose step is running."""
+
+    def __init__(self):
+        from ninepool_ti.physics import shots
+
+        self.owner = None
+        launch = shots._launch
+
+        def timed(*args, **kwargs):
+            t = time.perf_counter()
+            try:
+                return launch(*args, **kwargs)
+            finally:
+                if self.owner is not None:
+                    self.owner.kernel += time.perf_counter() - t
+
+        shots._launch = timed
+
+
+CLOCK = None
+
+
 class Timer:
     """A random agent on ``envs``, timed step by step (reset and one warm-up step untimed)."""
 
@@ -33,14 +62,20 @@ class Timer:
         envs.reset(seed=seed)
         envs.action_space.seed(seed)
         envs.step(envs.action_space.sample())  # warm-up: compiles, first breaks
-        self.steps, self.elapsed = 0, 0.0
+        self.steps, self.elapsed, self.kernel = 0, 0.0, 0.0
 
     def step(self):
         a = self.envs.action_space.sample()
+        CLOCK.owner = self
         t = time.perf_counter()
         self.envs.step(a)
         self.elapsed += time.perf_counter() - t
+        CLOCK.owner = None
         self.steps += 1
+
+    def per_table(self, seconds: float) -> float:
+        """``seconds`` over this Timer's table steps, in microseconds."""
+        return 1e6 * seconds / (self.envs.num_envs * self.steps)
 
     @property
     def rate(self) -> float:
@@ -67,13 +102,19 @@ def main(argv=None):
     p.add_argument("--json", help="write the results here")
     args = p.parse_args(argv)
     kw = dict(action=args.action, observation=args.observation, noise=args.noise)
+    global CLOCK
+    CLOCK = CLOCK or LaunchClock()
     rows = []
-    print(f"{'N':>6} {'vector steps/s':>15} {'sync steps/s':>13} {'ratio':>7}")
+    print(
+        f"{'N':>6} {'vector steps/s':>15} {'sync steps/s':>13} {'ratio':>7}"
+        f" {'vector kernel us/table':>23} {'sync us/step (kernel)':>22} {'ceiling':>8}"
+    )
     for n in args.sizes:
         vec = gym.make_vec(ENV_ID, num_envs=n, vectorization_mode="vector_entry_point", **kw)
         sync = gym.make_vec(ENV_ID, num_envs=n, vectorization_mode="sync", **kw)
         v, s = Timer(vec), Timer(sync)
         race(v, s, args.min_time)
+        vk, sk, st = v.per_table(v.kernel), s.per_table(s.kernel), s.per_table(s.elapsed)
         rows.append(
             dict(
                 n=n,
@@ -82,9 +123,17 @@ def main(argv=None):
                 ratio=v.rate / s.rate,
                 vector_steps=v.steps,
                 sync_steps=s.steps,
+                vector_kernel_us_per_table=vk,
+                sync_us_per_step=st,
+                sync_kernel_us_per_step=sk,
+                ceiling=st / vk,
             )
         )
-        print(f"{n:>6} {v.rate:>15,.0f} {s.rate:>13,.0f} {v.rate / s.rate:>6.1f}x", flush=True)
+        print(
+            f"{n:>6} {v.rate:>15,.0f} {s.rate:>13,.0f} {v.rate / s.rate:>6.1f}x"
+            f" {vk:>23.1f} {f'{st:.0f} ({sk:.0f})':>22} {st / vk:>7.1f}x",
+            flush=True,
+        )
         vec.close()
         sync.close()
     write_json(args.json, dict(options=kw, rows=rows, numpy=np.__version__))

@@ -1,0 +1,30 @@
+"""benchmarks/bench_env.py: the kernel clock and the ceiling it gives the ratio."""
+
+import sys
+from pathlib import Path
+
+import pytest
+
+pytest.importorskip("gymnasium")
+sys.path.insert(0, str(Path(__file__).resolve().parents[2] / "benchmarks"))
+import bench_env  # noqa: E402
+
+from ninepool_ti.physics import shots  # noqa: E402
+
+
+def test_the_kernel_time_is_charged_to_the_env_stepping_and_bounds_the_ratio(monkeypatch, tmp_path):
+    monkeypatch.setattr(shots, "_launch", shots._launch)  # put back after the test
+    monkeypatch.setattr(bench_env, "CLOCK", None)
+    out = tmp_path / "env.json"
+    (row,) = bench_env.main(["--sizes", "4", "--min-time", "0.2", "--json", str(out)])
+    assert out.exists()
+    # Every step launches the kernel once, so both envs spent time in it; a sync step also does
+    # the single env's host work, so its kernel time is a part of its step's.
+    assert 0.0 < row["sync_kernel_us_per_step"] < row["sync_us_per_step"]
+    assert row["vector_kernel_us_per_table"] > 0.0
+    # The vector env's whole step includes its launches: it can be no faster than its kernel.
+    vector_us_per_table = 1e6 / row["vector"]
+    assert row["vector_kernel_us_per_table"] < vector_us_per_table
+    ceiling = row["sync_us_per_step"] / row["vector_kernel_us_per_table"]
+    assert row["ceiling"] == pytest.approx(ceiling)
+    assert row["ceiling"] > row["ratio"]
