@@ -320,6 +320,8 @@ class Engine:
             o[..., :2] = np.where(on[..., None], self.balls[rows], 0.0)
             o[..., 2] = on
             self.obs[rows] = o
+        elif len(rows) == self.n:  # every table (rows are unique): drawn in place
+            features.state_planes(self.balls, on, self.o.table, out=self.obs)
         else:
             self.obs[rows] = features.state_planes(self.balls[rows], on, self.o.table)
         if self.o.action != "macro":

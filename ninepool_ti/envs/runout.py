@@ -24,7 +24,10 @@ vector env seeds table i with s + i, so its tables play what N single envs seede
 play. Autoreset (vector): ``autoreset_mode`` "NextStep" (Gymnasium's default: the step after an
 episode ends resets that table and ignores its action, reward 0; the break rides in the same
 launch as the other tables' shots), "SameStep" (a second launch for the breaks; ``final_obs`` and
-``final_info`` in info) or "Disabled" (``reset(options={"reset_mask": mask})``).
+``final_info`` in info) or "Disabled" (``reset(options={"reset_mask": mask})``). ``copy``
+(vector, True): reset and step return a copy of the observations, as Gymnasium's
+``SyncVectorEnv`` does by default; ``copy=False`` returns the env's own array, which the next
+reset or step overwrites (with "planes" at N = 1024 that saves copying 317 MB a step).
 """
 
 from __future__ import annotations
@@ -195,7 +198,8 @@ class NineBallRunOutEnv(gym.Env):
 class NineBallRunOutVectorEnv(VectorEnv):
     """``num_envs`` tables of the run-out protocol, stepped in one launch (module docstring).
 
-    The options are the single env's, plus ``autoreset_mode``; ``render()`` returns one
+    The options are the single env's, plus ``autoreset_mode`` and ``copy`` (module
+    docstring); ``render()`` returns one
     picture per table of its balls as they lie (no paths: tracing every table would cost
     hundreds of MB at N = 1024)."""
 
@@ -209,7 +213,10 @@ class NineBallRunOutVectorEnv(VectorEnv):
         max_macros=8,
         render_mode=None,
         autoreset_mode=AutoresetMode.NEXT_STEP,
+        copy=True,
     ):
+        if not isinstance(copy, (bool, np.bool_)):
+            raise ConfigError(f"NineBallRunOut: option copy must be True or False, not {copy!r}")
         if not is_whole(num_envs) or num_envs < 1:
             raise ConfigError(
                 f"NineBallRunOut: num_envs must be a whole number >= 1, not {num_envs!r}"
@@ -236,6 +243,10 @@ class NineBallRunOutVectorEnv(VectorEnv):
         self._rngs = None  # one generator per table, as a single env holds one
         self._autoreset = np.zeros(self.num_envs, bool)
         self._window = None
+        self.copy = bool(copy)
+
+    def _obs(self):
+        return self.engine.obs.copy() if self.copy else self.engine.obs
 
     @property
     def macros(self) -> list:
@@ -285,7 +296,7 @@ class NineBallRunOutVectorEnv(VectorEnv):
             rows = np.nonzero(mask)[0]
         self.engine.advance(rows, self._start(rows), [], None)
         self._autoreset[rows] = False
-        return self.engine.obs.copy(), self._info()
+        return self._obs(), self._info()
 
     def _actions(self, actions, rows):
         n = self.num_envs
@@ -330,7 +341,7 @@ class NineBallRunOutVectorEnv(VectorEnv):
             info.update(final_info=final_info, _final_info=terminated.copy())
         self._autoreset = terminated.copy()
         truncated = np.zeros(n, bool)
-        return self.engine.obs.copy(), rewards, terminated, truncated, info
+        return self._obs(), rewards, terminated, truncated, info
 
     def render(self):
         if self.render_mode is None:

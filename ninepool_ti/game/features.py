@@ -233,6 +233,61 @@ def ball_roles(on_table) -> np.ndarray:
     return np.concatenate([cue, role], axis=1)
 
 
+# Up to this many states, each disc is stamped by slicing (a few microseconds each); beyond it,
+# by one fancy-indexed addition per ball and plane over all states (whose fixed cost is larger).
+_STAMP_LOOP_MAX = 6
+
+
+def _stamp_each(plane, aids, base, frac, on, roles):
+    """The discs of a few states, one slice at a time: the same additions, in the same order
+    per pixel (plane 5 takes the balls in index order), as the batched stamping."""
+    half = aids.half
+    size = 2 * half + 1
+    base, frac, roles = base.tolist(), frac.tolist(), roles.tolist()
+    for s, on_s in enumerate(on.tolist()):
+        for b in range(L.NB):
+            if not on_s[b]:
+                continue
+            (c, r), (fc, fr) = base[s][b], frac[s][b]
+            r0, c0 = r - half, c - half
+            pr0, pc0 = max(0, -r0), max(0, -c0)
+            pr1, pc1 = min(size, H - r0), min(size, W - c0)
+            if pr1 <= pr0 or pc1 <= pc0:
+                continue
+            patch = aids.templates[fr, fc, pr0:pr1, pc0:pc1]
+            rows, cols = slice(r0 + pr0, r0 + pr1), slice(c0 + pc0, c0 + pc1)
+            plane(P_ALL)[s, rows, cols] += patch
+            if roles[s][b] >= 0:
+                plane(roles[s][b])[s, rows, cols] += patch
+
+
+def _stamp_batched(out, channels_last, aids, base, frac, on, roles):
+    """The discs of all states, one fancy-indexed addition per ball and plane."""
+    flat = out.reshape(-1)
+    offs = np.arange(-aids.half, aids.half + 1)
+    for b in range(L.NB):
+        s = np.nonzero(on[:, b])[0]
+        if len(s) == 0:
+            continue
+        patch = aids.templates[frac[s, b, 1], frac[s, b, 0]]  # [n, T, T]
+        rows = base[s, b, 1, None] + offs  # [n, T]
+        cols = base[s, b, 0, None] + offs
+        ok = ((rows >= 0) & (rows < H))[:, :, None] & ((cols >= 0) & (cols < W))[:, None, :]
+        pixel = rows[:, :, None] * W + cols[:, None, :]
+        # One stamp per state and plane here, so fancy-index addition has no duplicates.
+        for k in (np.full(len(s), P_ALL), roles[s, b]):
+            keep = k >= 0
+            if not keep.any():
+                continue
+            if channels_last:
+                idx = (s * (H * W))[:, None, None] + pixel
+                idx = idx * N_PLANES + k[:, None, None]
+            else:
+                idx = ((s * N_PLANES + k) * (H * W))[:, None, None] + pixel
+            m = ok & keep[:, None, None]
+            flat[idx[m]] += patch[m]
+
+
 def state_planes(
     balls, on_table, table: Table | None = None, channels_last: bool = False, out=None
 ) -> np.ndarray:
@@ -265,42 +320,25 @@ def state_planes(
         out[..., P_CUSHION:] = aids.static.transpose(1, 2, 0)
     else:
         out[:, P_CUSHION:] = aids.static
-    flat = out.reshape(-1)
     pix = aids.grid.to_pixels(xy)  # [S, 10, 2]
     q = np.round(pix * SUB).astype(np.int64)
     base, frac = q // SUB, q % SUB
-    half = aids.half
-    offs = np.arange(-half, half + 1)
     roles = ball_roles(on)
-    for b in range(L.NB):
-        s = np.nonzero(on[:, b])[0]
-        if len(s) == 0:
-            continue
-        patch = aids.templates[frac[s, b, 1], frac[s, b, 0]]  # [n, T, T]
-        rows = base[s, b, 1, None] + offs  # [n, T]
-        cols = base[s, b, 0, None] + offs
-        ok = ((rows >= 0) & (rows < H))[:, :, None] & ((cols >= 0) & (cols < W))[:, None, :]
-        pixel = rows[:, :, None] * W + cols[:, None, :]
-        # One stamp per state and plane here, so fancy-index addition has no duplicates.
-        for k in (np.full(len(s), P_ALL), roles[s, b]):
-            keep = k >= 0
-            if not keep.any():
-                continue
-            if channels_last:
-                idx = (s * (H * W))[:, None, None] + pixel
-                idx = idx * N_PLANES + k[:, None, None]
-            else:
-                idx = ((s * N_PLANES + k) * (H * W))[:, None, None] + pixel
-            m = ok & keep[:, None, None]
-            flat[idx[m]] += patch[m]
+    if S <= _STAMP_LOOP_MAX:
+        _stamp_each(plane, aids, base, frac, on, roles)
+    else:
+        _stamp_batched(out, channels_last, aids, base, frac, on, roles)
     np.minimum(plane(P_ALL), 1.0, out=plane(P_ALL))
     # Plane 7: the 9 to each pocket target.
     u8 = np.zeros((S, H, W), np.uint8)
     nine = _fix(pix[:, 9])
     tg = _fix(aids.nine_targets)
-    for s in np.nonzero(on[:, 9])[0]:
-        lines = [np.array([nine[s], t], np.int32).reshape(-1, 1, 2) for t in tg]
-        cv2.polylines(u8[s], lines, False, 255, 1, cv2.LINE_AA, SHIFT)
+    # [S, 6, 2, 2]: per state, six two-point polylines from the 9 to each target.
+    lines = np.empty((S, len(tg), 2, 2), np.int32)
+    lines[:, :, 0] = nine[:, None]
+    lines[:, :, 1] = tg
+    for s in np.nonzero(on[:, 9])[0].tolist():
+        cv2.polylines(u8[s], lines[s], False, 255, 1, cv2.LINE_AA, SHIFT)
     np.multiply(u8, np.float32(1 / 255), out=plane(P_NINE))
     return out
 

@@ -276,6 +276,28 @@ def test_bad_options_are_one_line_errors_naming_the_option(kwargs, option):
         assert "\n" not in msg and f"option {option}" in msg
 
 
+@pytest.mark.parametrize("autoreset_mode", ["NextStep", "SameStep"])
+def test_copy_false_returns_the_envs_own_planes_drawn_as_a_copying_env_draws_them(autoreset_mode):
+    kw = dict(observation="planes", autoreset_mode=autoreset_mode)
+    own = gym.make_vec(ID, num_envs=3, vectorization_mode="vector_entry_point", copy=False, **kw)
+    copied = gym.make_vec(ID, num_envs=3, vectorization_mode="vector_entry_point", **kw)
+    a, _ = own.reset(seed=4)
+    b, _ = copied.reset(seed=4)
+    np.testing.assert_array_equal(a, b)
+    first = b.copy()
+    shots = np.tile([0.5, 90.0, 0.0, 0.0, 0.0], (3, 1))  # slow shots: the balls barely move
+    for _ in range(4):
+        x, *_ = own.step(shots)
+        y, *_ = copied.step(shots)
+        assert x is a  # the same array every time, redrawn in place
+        np.testing.assert_array_equal(x, y)
+        assert not np.shares_memory(y, b)  # a copying env hands out a new array each time
+    assert not np.array_equal(a, first)  # the steps moved something
+    with pytest.raises(ConfigError, match="option copy must be True or False") as e:
+        NineBallRunOutVectorEnv(num_envs=2, copy="no")
+    assert "\n" not in str(e.value)
+
+
 def test_bad_vector_options_and_actions_are_one_line_errors():
     with pytest.raises(ConfigError, match="option autoreset_mode"):
         NineBallRunOutVectorEnv(num_envs=2, autoreset_mode="Sometimes")

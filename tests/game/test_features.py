@@ -213,6 +213,29 @@ def test_static_planes_drawn_once_and_shared():
     assert not st[1, F.H // 2 - 20 : F.H // 2 - 10, F.W // 2].any()
 
 
+@pytest.mark.parametrize("channels_last", [False, True])
+def test_few_states_stamped_one_by_one_equal_the_batched_stamping(monkeypatch, channels_last):
+    rng = np.random.default_rng(8)
+    S = 5
+    balls = np.stack([spread_layout(rng) for _ in range(S)])
+    on = rng.random((S, 10)) < 0.7
+    # Discs cut by every edge of the planes, and one wholly outside them.
+    g = F.plane_grid(TABLE)
+    at = lambda c, r: [g.x0 + (c + 0.5) / g.scale, g.y0 - (r + 0.5) / g.scale]  # noqa: E731
+    balls[0, 1:5] = [at(-0.2, 40), at(F.W - 0.8, 50), at(30, -0.3), at(20, F.H - 0.7)]
+    balls[1, 2] = [-1.0, -1.0]
+    on[:2, 1:5] = True
+    monkeypatch.setattr(F, "_STAMP_LOOP_MAX", S)
+    each = F.state_planes(balls, on, TABLE, channels_last=channels_last)
+    monkeypatch.setattr(F, "_STAMP_LOOP_MAX", 0)
+    batched = F.state_planes(balls, on, TABLE, channels_last=channels_last)
+    np.testing.assert_array_equal(each, batched)
+    assert (
+        each[0].sum() > 0
+        and (each[:, ..., F.P_ALL] if channels_last else each[:, F.P_ALL]).max() == 1.0
+    )
+
+
 def test_batched_features_equal_per_pair_planes():
     rng = np.random.default_rng(6)
     balls = np.stack([spread_layout(rng) for _ in range(4)])
