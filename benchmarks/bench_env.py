@@ -13,12 +13,13 @@ vector env would take with no host code at all. Where it is below a target, no h
 can reach that target: only cheaper physics or more parallel hardware can.
 
     python benchmarks/bench_env.py [--sizes 1 64 1024] [--action shot|macro]
-        [--observation balls|planes] [--min-time 3] [--json out.json]
+        [--observation balls|planes] [--no-copy] [--min-time 3] [--json out.json]
 """
 
 from __future__ import annotations
 
 import argparse
+import functools
 import time
 
 import gymnasium as gym
@@ -31,15 +32,19 @@ ENV_ID = "ninepool/NineBallRunOut-v0"
 
 
 class LaunchClock:
-    """Seconds inside the physics kernel's launches (``shots._launch``), charged to the Timer
-    whose step is running."""
+    """Seconds inside the Taichi kernels' launches (the physics, ``shots._launch``, and Omega(s)
+    for ``--action macro``, ``omega_kernel``), charged to the Timer whose step is running."""
 
     def __init__(self):
+        from ninepool_ti.game.omega import kernel as omega
         from ninepool_ti.physics import shots
 
         self.owner = None
-        launch = shots._launch
+        shots._launch = self._timed(shots._launch)
+        omega.omega_kernel = self._timed(omega.omega_kernel)
 
+    def _timed(self, launch):
+        @functools.wraps(launch)  # the kernel's module names its compile-cache mark
         def timed(*args, **kwargs):
             t = time.perf_counter()
             try:
@@ -47,8 +52,9 @@ class LaunchClock:
             finally:
                 if self.owner is not None:
                     self.owner.kernel += time.perf_counter() - t
+                    self.owner.launches += 1
 
-        shots._launch = timed
+        return timed
 
 
 CLOCK = None
@@ -62,7 +68,7 @@ class Timer:
         envs.reset(seed=seed)
         envs.action_space.seed(seed)
         envs.step(envs.action_space.sample())  # warm-up: compiles, first breaks
-        self.steps, self.elapsed, self.kernel = 0, 0.0, 0.0
+        self.steps, self.elapsed, self.kernel, self.launches = 0, 0.0, 0.0, 0
 
     def step(self):
         a = self.envs.action_space.sample()
@@ -98,6 +104,11 @@ def main(argv=None):
     p.add_argument("--action", choices=["shot", "macro"], default="shot")
     p.add_argument("--observation", choices=["balls", "planes"], default="balls")
     p.add_argument("--noise", default="fastfiz")
+    p.add_argument(
+        "--no-copy",
+        action="store_true",
+        help="both envs hand back their own observation arrays (copy=False) instead of copies",
+    )
     p.add_argument("--min-time", type=float, default=3.0, help="seconds timed per cell (3)")
     p.add_argument("--json", help="write the results here")
     args = p.parse_args(argv)
@@ -110,8 +121,11 @@ def main(argv=None):
         f" {'vector kernel us/table':>23} {'sync us/step (kernel)':>22} {'ceiling':>8}"
     )
     for n in args.sizes:
-        vec = gym.make_vec(ENV_ID, num_envs=n, vectorization_mode="vector_entry_point", **kw)
-        sync = gym.make_vec(ENV_ID, num_envs=n, vectorization_mode="sync", **kw)
+        copy = dict(copy=False) if args.no_copy else {}
+        vec = gym.make_vec(
+            ENV_ID, num_envs=n, vectorization_mode="vector_entry_point", **copy, **kw
+        )
+        sync = gym.make_vec(ENV_ID, num_envs=n, vectorization_mode="sync", vector_kwargs=copy, **kw)
         v, s = Timer(vec), Timer(sync)
         race(v, s, args.min_time)
         vk, sk, st = v.per_table(v.kernel), s.per_table(s.kernel), s.per_table(s.elapsed)
@@ -123,6 +137,8 @@ def main(argv=None):
                 ratio=v.rate / s.rate,
                 vector_steps=v.steps,
                 sync_steps=s.steps,
+                vector_launches=v.launches,
+                sync_launches=s.launches,
                 vector_kernel_us_per_table=vk,
                 sync_us_per_step=st,
                 sync_kernel_us_per_step=sk,
@@ -136,7 +152,9 @@ def main(argv=None):
         )
         vec.close()
         sync.close()
-    write_json(args.json, dict(options=kw, rows=rows, numpy=np.__version__))
+    write_json(
+        args.json, dict(options=dict(kw, copy=not args.no_copy), rows=rows, numpy=np.__version__)
+    )
     return rows
 
 
