@@ -23,6 +23,7 @@ import contextlib
 import glob
 import hashlib
 import io
+import math
 import os
 import sys
 import tempfile
@@ -238,6 +239,24 @@ def task_stride(n: int, now: dict) -> int:
         stride //= 2
         per_task //= 2
     return stride
+
+
+def task_spread(n: int, now: dict) -> int:
+    """The multiplier p that deals a CPU kernel's ``n`` items out to its threads: the k-th item
+    worked on is item ``k p mod n`` (p coprime to n, so every item once).
+
+    Taichi 1.7's CPU threads take the loop's iterations in contiguous ranges, so a batch whose
+    costly items lie together (a vector env's breaks, launched first, at ~78 events against
+    ~17 for a shot) left one thread with most of the work: 1.7x the time of the same batch
+    shuffled (docs/physics.md, "Costly shots together"). With p near n times the golden ratio's
+    fractional part, any contiguous range of k meets items from all over the batch. Results do
+    not depend on the order (each item is simulated alone). 1 on CUDA and below 3 items."""
+    if now["arch"] != "cpu" or n < 3:
+        return 1
+    p = max(1, round(n * 0.6180339887498949))
+    while math.gcd(p, n) != 1:
+        p += 1
+    return p
 
 
 def current() -> dict:

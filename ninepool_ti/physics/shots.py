@@ -287,7 +287,8 @@ def simulate_shots(
         if n > 0:
             serial = runtime.serial_launch(n, now, SERIAL_MAX_SHOTS)
             stride = 1 if serial else runtime.task_stride(n, now)
-            _launch(serial, buf, n, env, tr_arrays, int(trace), stride)
+            spread = 1 if serial else runtime.task_spread(n, now)
+            _launch(serial, buf, n, env, tr_arrays, int(trace), stride, spread)
         out = _results(buf, n, trace, m, tr_arrays)
     return ShotResults(**out, actions=actions, table=table, params=params)
 
@@ -364,7 +365,7 @@ def _direct_arg(a):
     return (a.ctypes.data, a.nbytes, a.shape)
 
 
-def _launch(serial, buf, n, env, tr_arrays, trace, stride=1):
+def _launch(serial, buf, n, env, tr_arrays, trace, stride=1, spread=1):
     """One launch of the kernel instance ``serial`` over the first n rows of ``buf``."""
     direct = _DIRECT.get(serial)
     if direct is not None:
@@ -376,10 +377,10 @@ def _launch(serial, buf, n, env, tr_arrays, trace, stride=1):
             args += buf.no_trace_args
         else:
             args += [_direct_arg(a) for a in tr_arrays]
-        direct(args, (trace, stride))
+        direct(args, (trace, stride, spread))
         return
     views = buf.views(n)
-    args = (views[0], env, *views[1:], *tr_arrays, trace, stride, serial)
+    args = (views[0], env, *views[1:], *tr_arrays, trace, stride, spread, serial)
     with runtime.first_launch(("simulate", serial), simulate_kernel):
         simulate_kernel(*args)
     if serial not in _DIRECT:

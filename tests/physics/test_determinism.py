@@ -211,6 +211,40 @@ def test_task_stride_gives_small_batches_tasks_of_their_own():
     assert task_stride(64, dict(cpu2, arch="cuda")) == 1
 
 
+def test_task_spread_deals_every_item_once_and_mixes_any_contiguous_range():
+    import math
+
+    from ninepool_ti.physics.runtime import task_spread
+
+    cpu2 = {"arch": "cpu", "fp": "f64", "threads": 2}
+    for n in (3, 4, 64, 100, 1000, 1024, 8192, 50_000):
+        p = task_spread(n, cpu2)
+        assert 1 <= p < n and math.gcd(p, n) == 1
+        order = np.arange(n, dtype=np.int64) * p % n
+        assert np.array_equal(np.sort(order), np.arange(n))  # a permutation
+        # Costly items first (half the batch): each thread's half of the loop meets about as
+        # many of them as the other's.
+        costly = order < n // 2
+        first = costly[: n // 2].sum()
+        assert abs(first - (n // 2 - first)) <= max(2, n // 20), (n, first)
+    assert task_spread(2, cpu2) == task_spread(1, cpu2) == 1
+    assert task_spread(1024, dict(cpu2, arch="cuda")) == 1
+
+
+def test_results_do_not_depend_on_the_spread(monkeypatch, random_batch, breaks_batch):
+    from ninepool_ti.physics import runtime
+
+    balls = np.concatenate([breaks_batch[0][:20], random_batch[0][:80]])
+    on = np.concatenate([breaks_batch[1][:20], random_batch[1][:80]])
+    act = np.concatenate([breaks_batch[2][:20], random_batch[2][:80]])
+    base = simulate_shots(balls, on, act, trace=True, trace_len=64)
+    for spread in (1, 7, 99):
+        monkeypatch.setattr(runtime, "task_spread", lambda n, now, p=spread: p)
+        r = simulate_shots(balls, on, act, trace=True, trace_len=64)
+        for k, v in _all_arrays(base).items():
+            assert np.array_equal(v, _all_arrays(r)[k]), (spread, k)
+
+
 def test_results_do_not_depend_on_the_stride(monkeypatch, random_batch, breaks_batch):
     # Every stride visits each shot once (only the first iteration of its block works).
     import ninepool_ti.physics.shots as shots

@@ -55,13 +55,14 @@ def simulate_kernel(
     tr_e: ti.types.ndarray(),  # [N, M, 3] i32 trace: event kind, ball, other
     trace: ti.i32,
     stride: ti.i32,  # loop iterations per shot, only the first works (runtime.task_stride)
+    spread: ti.i64,  # the k-th shot worked on is shot k * spread mod N (runtime.task_spread)
     serial: ti.template(),  # run on the calling thread (runtime.serial_launch says when)
 ):
     ti.loop_config(serialize=serial)
     for j in range(pt.shape[0] * stride):
         if j % stride != 0:
             continue
-        n = j // stride
+        n = ti.cast((ti.cast(j // stride, ti.i64) * spread) % pt.shape[0], ti.i32)
         max_events = ti.cast(prm[L.P_MAX_EVENTS], ti.i32)
         for b in range(L.NB):
             bs[n, b, 0] = pt[n, L.PT_IN + L.I_XY + 2 * b]
