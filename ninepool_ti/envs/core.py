@@ -244,11 +244,14 @@ class Engine:
             shots[legal] = self.o.noise.apply(shots[legal], seed=NOISE_SEED, shot_index=idx)
         keys = np.asarray(keys, dtype=np.int64).reshape(-1)
         self.key[starts] = keys
-        rack, rack_on, break_acts = break_setups(keys.tolist(), self.o.table)
         nb = len(starts)
-        balls = np.concatenate([rack, self.balls[played]])
-        on = np.concatenate([rack_on, self.on[played]])
-        acts = np.concatenate([break_acts, shots[legal]])
+        if nb:
+            rack, rack_on, break_acts = break_setups(keys.tolist(), self.o.table)
+            balls = np.concatenate([rack, self.balls[played]])
+            on = np.concatenate([rack_on, self.on[played]])
+            acts = np.concatenate([break_acts, shots[legal]])
+        else:  # no breaks to set up (a single env's every step but its resets)
+            balls, on, acts = self.balls[played], self.on[played], shots[legal]
         res = None
         if len(acts):
             res = simulate_shots(
