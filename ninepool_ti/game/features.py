@@ -22,7 +22,8 @@ head rails. On the 9-ft table that is 42.7 px per metre, a ball radius of 1.22 p
 
 Balls are discs of radius R with anti-aliased edges: each pixel holds the fraction of its area
 the disc covers. The discs come from a bank of templates (drawn once with OpenCV at 16x and
-area-averaged down, for 8 x 8 sub-pixel offsets) stamped with numpy for all states at once.
+area-averaged down, for 8 x 8 sub-pixel offsets) stamped with numpy for all states at once
+(a few states: one slice each, the same additions).
 Lines are OpenCV anti-aliased polylines at sub-pixel precision. The static planes (8, 9) are
 drawn once per table (16x supersampled) and cached.
 
