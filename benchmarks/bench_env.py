@@ -73,10 +73,12 @@ class Timer:
     def step(self):
         a = self.envs.action_space.sample()
         CLOCK.owner = self
-        t = time.perf_counter()
-        self.envs.step(a)
-        self.elapsed += time.perf_counter() - t
-        CLOCK.owner = None
+        try:
+            t = time.perf_counter()
+            self.envs.step(a)
+            self.elapsed += time.perf_counter() - t
+        finally:
+            CLOCK.owner = None
         self.steps += 1
 
     def per_table(self, seconds: float) -> float:

@@ -245,12 +245,12 @@ def task_spread(n: int, now: dict) -> int:
     """The multiplier p that deals a CPU kernel's ``n`` items out to its threads: the k-th item
     worked on is item ``k p mod n`` (p coprime to n, so every item once).
 
-    Taichi 1.7's CPU threads take the loop's iterations in contiguous ranges, so a batch whose
-    costly items lie together (a vector env's breaks, launched first, at ~78 events against
-    ~17 for a shot) left one thread with most of the work: 1.7x the time of the same batch
-    shuffled (docs/physics.md, "Costly shots together"). With p near n times the golden ratio's
-    fractional part, any contiguous range of k meets items from all over the batch. Results do
-    not depend on the order (each item is simulated alone). 1 on CUDA and below 3 items."""
+    Taichi 1.7's CPU threads behave as if each took a contiguous share of the loop, so a batch
+    whose costly items lie together (a vector env's breaks, launched first, at ~78 events
+    against ~17 for a shot) took 1.7x the time of the same batch mixed (docs/physics.md,
+    "Costly shots together"). With p near n times the golden ratio's fractional part, any
+    contiguous range of k meets items from all over the batch. Results do not depend on the
+    order (each item is simulated alone). 1 on CUDA and below 3 items."""
     if now["arch"] != "cpu" or n < 3:
         return 1
     p = max(1, round(n * 0.6180339887498949))

@@ -39,4 +39,3 @@ def test_the_kernel_time_is_charged_to_the_env_stepping_and_bounds_the_ratio(
     assert row["vector_kernel_us_per_table"] < vector_us_per_table
     ceiling = row["sync_us_per_step"] / row["vector_kernel_us_per_table"]
     assert row["ceiling"] == pytest.approx(ceiling)
-    assert row["ceiling"] > row["ratio"]

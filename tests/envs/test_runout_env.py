@@ -286,12 +286,17 @@ def test_copy_false_returns_the_envs_own_planes_drawn_as_a_copying_env_draws_the
     np.testing.assert_array_equal(a, b)
     first = b.copy()
     shots = np.tile([0.5, 90.0, 0.0, 0.0, 0.0], (3, 1))  # slow shots: the balls barely move
+    ended = 0
     for _ in range(4):
-        x, *_ = own.step(shots)
+        x, _, term, _, info = own.step(shots)
         y, *_ = copied.step(shots)
         assert x is a  # the same array every time, redrawn in place
         np.testing.assert_array_equal(x, y)
         assert not np.shares_memory(y, b)  # a copying env hands out a new array each time
+        for r in np.nonzero(info.get("_final_obs", np.zeros(3, bool)))[0]:
+            assert not np.shares_memory(info["final_obs"][r], x)  # kept from the redraw
+            ended += 1
+    assert ended > 0 or autoreset_mode == "NextStep"
     assert not np.array_equal(a, first)  # the steps moved something
     with pytest.raises(ConfigError, match="option copy must be True or False") as e:
         NineBallRunOutVectorEnv(num_envs=2, copy="no")

@@ -232,11 +232,13 @@ def test_task_spread_deals_every_item_once_and_mixes_any_contiguous_range():
 
 
 def test_results_do_not_depend_on_the_spread(monkeypatch, random_batch, breaks_batch):
+    import ninepool_ti.physics.shots as shots
     from ninepool_ti.physics import runtime
 
     balls = np.concatenate([breaks_batch[0][:20], random_batch[0][:80]])
     on = np.concatenate([breaks_batch[1][:20], random_batch[1][:80]])
     act = np.concatenate([breaks_batch[2][:20], random_batch[2][:80]])
+    assert len(balls) > runtime.serial_max(shots.SERIAL_MAX_SHOTS, runtime.current())  # parallel
     base = simulate_shots(balls, on, act, trace=True, trace_len=64)
     for spread in (1, 7, 99):
         monkeypatch.setattr(runtime, "task_spread", lambda n, now, p=spread: p)

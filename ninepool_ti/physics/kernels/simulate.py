@@ -55,7 +55,8 @@ def simulate_kernel(
     tr_e: ti.types.ndarray(),  # [N, M, 3] i32 trace: event kind, ball, other
     trace: ti.i32,
     stride: ti.i32,  # loop iterations per shot, only the first works (runtime.task_stride)
-    spread: ti.i64,  # the k-th shot worked on is shot k * spread mod N (runtime.task_spread)
+    spread: ti.i64,  # the k-th shot worked on is k * spread mod N: coprime to N, or two threads
+    #                  would work one shot's rows at once (runtime.task_spread)
     serial: ti.template(),  # run on the calling thread (runtime.serial_launch says when)
 ):
     ti.loop_config(serialize=serial)
