@@ -15,9 +15,10 @@ Fixed here, where the protocol leaves the agent a choice the environment does no
   ``info["illegal_action"]`` says so.
 
 Randomness: an episode is drawn from one integer key (the owner draws it from its
-``np_random``): the break from ``np.random.default_rng(key)``, the execution noise of its k-th
-shot from the counter-based hash of ``noise.py`` at index ``key * SHOTS_PER_EPISODE + k``. So a
-table's episode is the same whether it is stepped alone or among 1,023 others.
+``np_random``): the break from the counter-based hash of ``noise.py`` at index ``key``
+(``runout.break_setups``, seed ``runout.BREAK_SEED``), the execution noise of its k-th shot from
+the same hash at index ``key * SHOTS_PER_EPISODE + k`` (seed ``NOISE_SEED``). So a table's
+episode is the same whether it is stepped alone or among 1,023 others.
 """
 
 from __future__ import annotations

@@ -32,7 +32,7 @@ from ninepool_ti.game import rules
 from ninepool_ti.game.racks import OTHER_SPOTS, OTHERS, rack_spots
 from ninepool_ti.game.state import apply_verdict, new_game, place_cue_ball, play_shot
 from ninepool_ti.physics import runtime
-from ninepool_ti.physics.noise import SEED_MAX, noise_or_none
+from ninepool_ti.physics.noise import SEED_MAX, noise_or_none, uniforms
 from ninepool_ti.physics.params import DEFAULT
 from ninepool_ti.physics.table import Table, make_table
 from search import run_batch, run_steps
@@ -84,28 +84,38 @@ def _break_draws(rng: np.random.Generator, table: Table):
     return x, y, rng.normal(0.0, 0.5), rng.uniform(6.5, 8.0)
 
 
+# The counter-based hash's seed for the environment's breaks (``break_setups``); the shots'
+# execution noise hashes with another (envs.core.NOISE_SEED), so the two never share draws.
+BREAK_SEED = 29
+_BREAK_DRAWS = len(OTHERS) + 5  # the rack's order, the cue ball's x and y, two for the aim, V0
+
+
 def break_setups(keys, table: Table):
-    """``break_setup(np.random.default_rng(key), table)`` for every key, as arrays (the same
-    draws, the same numbers): (balls [n, 10, 2], on_table [n, 10], actions [n, 5]). The
-    batched environment's resets (a GameState per break took ~20% of a step of 1,024 tables)."""
+    """The environment's breaks, one per episode key, as arrays: (balls [n, 10, 2], on_table
+    [n, 10], actions [n, 5]). ``break_setup``'s break (a random rack, the cue ball uniform
+    behind the head string one ball from the rails, V0 uniform in [6.5, 8] m/s at the 1-ball
+    plus a N(0, 0.5 deg) aim error), drawn from the counter-based hash of ``noise.py`` (seed
+    ``BREAK_SEED``, counter = the key) for every key at once: a key's break does not depend on
+    the others in the batch. (A numpy Generator per key cost ~18 us a break, a fifth of a
+    vector step of 1,024 tables.)"""
     R = DEFAULT.ball.R
-    keys = list(keys)
+    keys = np.asarray(keys, dtype=np.int64).reshape(-1)
     n = len(keys)
-    order = np.zeros((n, len(OTHERS)), np.int64)
-    draws = np.zeros((n, 4))
-    for i, key in enumerate(keys):
-        rng = np.random.default_rng(key)
-        order[i] = rng.permutation(list(OTHERS))  # rack_nine's draw
-        draws[i] = _break_draws(rng, table)
+    u = uniforms(BREAK_SEED, keys.astype(np.uint64), _BREAK_DRAWS)  # [n, 12] in (0, 1)
+    k = len(OTHERS)
+    order = np.asarray(OTHERS)[np.argsort(u[:, :k], axis=1, kind="stable")]  # a uniform shuffle
     spots = rack_spots(table, R)
     balls = np.zeros((n, 10, 2))
-    balls[:, 0] = draws[:, :2]
+    balls[:, 0, 0] = 2 * R + u[:, k] * (table.w - 4 * R)
+    balls[:, 0, 1] = 2 * R + u[:, k + 1] * (table.head_string - 2 * R)
     balls[:, 1], balls[:, 9] = spots[0], spots[4]
     balls[np.arange(n)[:, None], order] = spots[OTHER_SPOTS]
+    # Box-Muller on two of the uniforms: the aim's error, N(0, 0.5 deg).
+    dphi = 0.5 * np.sqrt(-2.0 * np.log(u[:, k + 2])) * np.cos(2.0 * np.pi * u[:, k + 3])
     d = balls[:, 1] - balls[:, 0]
     actions = np.zeros((n, 5))
-    actions[:, 0] = draws[:, 3]
-    actions[:, 1] = np.degrees(np.arctan2(d[:, 1], d[:, 0])) + draws[:, 2]
+    actions[:, 0] = 6.5 + 1.5 * u[:, k + 4]
+    actions[:, 1] = np.degrees(np.arctan2(d[:, 1], d[:, 0])) + dphi
     return balls, np.ones((n, 10), bool), actions
 
 

@@ -139,23 +139,57 @@ def test_mean_decision_s_leaves_out_the_kernels_compilation():
     assert s["mean_decision_s"] < np.mean(other.own_s) + 0.3
 
 
-def test_batched_breaks_are_the_single_breaks_number_for_number():
-    """break_setups / break_outcomes (the batched environment's resets) give what
-    break_setup / break_outcome give for each key, on real breaks and on the rare cases
-    (the 9 dropped and spotted, the cue ball pocketed, a foul leaving it on the table)."""
+def test_environment_breaks_are_the_protocols_break_drawn_from_the_key():
+    """break_setups (the environment's resets): for each key, break_setup's break (a rack with
+    the 1 at the apex and the 9 in the middle, the cue ball behind the head string, a stroke at
+    the 1), the same for a key whatever else is in the batch, with break_setup's spreads."""
+    from ninepool_ti.game.racks import rack_spots
+    from ninepool_ti.game.runout import break_setups
+    from ninepool_ti.physics import DEFAULT, make_table
+
+    table = make_table("9ft")
+    R = DEFAULT.ball.R
+    keys = np.arange(20_000) * 7919 + 2**40
+    balls, on, acts = break_setups(keys, table)
+    assert balls.shape == (len(keys), 10, 2) and on.all() and acts.shape == (len(keys), 5)
+    for part in (keys[:1], keys[5:9], keys[::-1]):  # the same break for a key, alone or not
+        b, _, a = break_setups(part, table)
+        rows = np.searchsorted(keys, part)
+        assert np.array_equal(b, balls[rows]) and np.array_equal(a, acts[rows])
+    spots = rack_spots(table, R)
+    assert np.array_equal(balls[:, 1], np.broadcast_to(spots[0], (len(keys), 2)))
+    assert np.array_equal(balls[:, 9], np.broadcast_to(spots[4], (len(keys), 2)))
+    key_of = lambda p: tuple(np.round(p, 9))  # noqa: E731
+    assert all(sorted(map(key_of, balls[i, 1:])) == sorted(map(key_of, spots)) for i in range(200))
+    # Balls 2..8 land on each of their seven spots about equally often.
+    others = [k for k in range(len(spots)) if k not in (0, 4)]
+    for b in range(2, 9):
+        at = [np.all(np.isclose(balls[:, b], spots[k]), axis=1).mean() for k in others]
+        assert np.allclose(at, 1 / 7, atol=0.015), (b, at)
+    cue = balls[:, 0]
+    assert (cue[:, 0] >= 2 * R).all() and (cue[:, 0] <= table.w - 2 * R).all()
+    assert (cue[:, 1] >= 2 * R).all() and (cue[:, 1] <= table.head_string).all()
+    assert abs(cue[:, 0].mean() - table.w / 2) < 0.01
+    v0 = acts[:, 0]
+    assert (v0 >= 6.5).all() and (v0 <= 8.0).all() and abs(v0.mean() - 7.25) < 0.01
+    d = balls[:, 1] - cue
+    err = acts[:, 1] - np.degrees(np.arctan2(d[:, 1], d[:, 0]))
+    assert abs(err.mean()) < 0.02 and abs(err.std() - 0.5) < 0.02
+    assert (acts[:, 2:] == 0).all()
+    assert len({balls[i].tobytes() for i in range(500)}) == 500  # racks and spots differ
+
+
+def test_batched_break_outcomes_are_the_single_outcomes():
+    """break_outcomes gives what break_outcome gives for each break, on real breaks and on the
+    rare cases (the 9 dropped and spotted, the cue ball pocketed, a foul leaving it on)."""
     from ninepool_ti.game import rules
-    from ninepool_ti.game.runout import break_outcome, break_outcomes, break_setup, break_setups
+    from ninepool_ti.game.runout import break_outcome, break_outcomes, break_setups
+    from ninepool_ti.game.state import GameState
     from ninepool_ti.physics import make_table, simulate_shots
 
     table = make_table("9ft")
     keys = [0, 1, 7, 2**40 + 3, 123456789]
     balls, on, acts = break_setups(keys, table)
-    for i, key in enumerate(keys):
-        state, act = break_setup(np.random.default_rng(key), table)
-        assert np.array_equal(balls[i], state.balls) and np.array_equal(on[i], state.on_table)
-        assert np.array_equal(acts[i], act)
-    assert len({balls[i].tobytes() for i in range(len(keys))}) == len(keys)  # racks differ
-
     res = simulate_shots(balls, on, acts, table=table)
     final, left = np.array(res.final_xy), np.array(res.on_table)
     left[1, 9] = False  # the 9 dropped on this one
@@ -163,8 +197,8 @@ def test_batched_breaks_are_the_single_breaks_number_for_number():
     verdicts = [rules.Verdict(legal=True, continues=True) for _ in keys]
     verdicts[3] = rules.Verdict(legal=False, foul="no rail", ball_in_hand=True)
     got = break_outcomes(final, left, [v.ball_in_hand for v in verdicts], table)
-    for i, key in enumerate(keys):
-        state, _ = break_setup(np.random.default_rng(key), table)
+    for i in range(len(keys)):
+        state = GameState(balls=balls[i].copy(), on_table=on[i].copy())
         want = break_outcome(state, final[i], left[i], verdicts[i], table)
         assert np.array_equal(got[1][i], want.on_table)
         assert np.array_equal(got[0][i][want.on_table], want.balls[want.on_table])
