@@ -32,7 +32,9 @@ import numpy as np
 from ninepool_ti.agents.base import place_many
 from ninepool_ti.errors import ConfigError, InputError, NinepoolError, is_whole
 from ninepool_ti.game import features, rules
+from ninepool_ti.game.omega import difficulties as macro_difficulties
 from ninepool_ti.game.omega import macros_batch
+from ninepool_ti.game.omega import phis as macro_phis
 from ninepool_ti.game.runout import break_outcomes, break_setups
 from ninepool_ti.game.search_game import MICRO_HIGH, MICRO_LOW, micros_to_actions
 from ninepool_ti.game.state import GameState, free_spot_for_cue
@@ -334,18 +336,26 @@ class Engine:
         for r in rows[self.done[rows]].tolist():
             self.macros[r] = []
         if len(live):
+            # Lazy: a table's Macro objects are built only when its action picks one.
             om = macros_batch(
-                self.balls[live], self.on[live], self.o.table, max_per_state=self.o.max_macros
+                self.balls[live],
+                self.on[live],
+                self.o.table,
+                max_per_state=self.o.max_macros,
+                lazy=True,
             )
             for r, ms in zip(live.tolist(), om):
-                self.macros[r] = list(ms)
-        m = self.o.max_macros
+                self.macros[r] = ms
+        self.mask[rows] = 0
+        self.macro_phi[rows] = 0.0
+        self.macro_difficulty[rows] = 0.0
         for r in rows.tolist():
             ms = self.macros[r]
             k = len(ms)
-            self.mask[r] = np.arange(m) < k
-            self.macro_phi[r] = [x.phi for x in ms] + [0.0] * (m - k)
-            self.macro_difficulty[r] = [x.difficulty for x in ms] + [0.0] * (m - k)
+            if k:
+                self.mask[r, :k] = 1
+                self.macro_phi[r, :k] = macro_phis(ms)
+                self.macro_difficulty[r, :k] = macro_difficulties(ms)
 
     def info(self, rows=None) -> dict:
         """Batched info arrays of tables ``rows`` (all by default)."""

@@ -6,7 +6,14 @@ import numpy as np
 import pytest
 
 from ninepool_ti import make_table, simulate_shots
-from ninepool_ti.game.omega import MacroSet, difficulties, macros, macros_batch, natural_speed
+from ninepool_ti.game.omega import (
+    MacroSet,
+    difficulties,
+    macros,
+    macros_batch,
+    natural_speed,
+    phis,
+)
 from ninepool_ti.game.omega.geometry import BANK_E, _bank_point
 from ninepool_ti.game.racks import random_layouts
 from ninepool_ti.physics import runtime
@@ -184,6 +191,7 @@ def test_lazy_macro_sets_are_the_eager_lists():
     for o, e in zip(lazy, eager):
         assert len(o) == len(e)
         np.testing.assert_array_equal(difficulties(o), [m.difficulty for m in e])
+        np.testing.assert_array_equal(phis(o), [m.phi for m in e])  # the aims, to the bit
     assert all(o._items is None for o in sets)  # nothing built so far
     assert _signature(lazy) == _signature(eager)
     for o, e in zip(lazy, eager):
@@ -203,6 +211,8 @@ def test_lazy_macro_sets_are_the_eager_lists():
     assert o[0] is o[0] and o[-1] is list(o)[-1] and o[:2] == list(o)[:2]  # built once
     with pytest.raises(ValueError):  # the batch's arrays are shared: read only
         difficulties(o)[0] = 0.0
+    with pytest.raises(ValueError):
+        phis(o)[0] = 0.0
     back = pickle.loads(pickle.dumps(sets[1]))  # a plain list, without the batch's columns
     assert type(back) is list and [m.name for m in back] == [m.name for m in sets[1]]
     assert len(pickle.dumps(sets[1])) < 2 * len(pickle.dumps(list(sets[1])))

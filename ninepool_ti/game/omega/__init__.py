@@ -9,6 +9,7 @@ from ninepool_ti.game.omega.macro import (
     MacroSet,
     difficulties,
     natural_speed,
+    phis,
 )
 from ninepool_ti.game.omega.sweep import sweep_macros, with_sweeps
 
@@ -22,6 +23,7 @@ __all__ = [
     "KINDS",
     "MAX_POINTS",
     "difficulties",
+    "phis",
     "natural_speed",
     "with_sweeps",
     "sweep_macros",

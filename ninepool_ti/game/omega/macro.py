@@ -51,7 +51,7 @@ class _Columns:
     segment, candidate table rows, cut, d_cue, d_obj, all [n] in candidate order, ``order``
     [m] picking the kept rows) is put in that order only when a Macro is first built."""
 
-    __slots__ = ("difficulty", "_raw", "_lists", "_pts")
+    __slots__ = ("difficulty", "_raw", "_lists", "_pts", "_phi")
 
     def __init__(self, order, difficulty, *raw):
         self.difficulty = difficulty
@@ -59,6 +59,17 @@ class _Columns:
         self._raw = (order, *raw)
         self._lists = None
         self._pts = None
+        self._phi = None
+
+    @property
+    def phi(self) -> np.ndarray:
+        """[m] every macro's aim, easiest first within a state (read-only; worked out once for
+        the batch: the numbers its Macro objects carry)."""
+        if self._phi is None:
+            order, v0 = self._raw[0], self._raw[2]
+            self._phi = _angle(v0[order])
+            self._phi.flags.writeable = False
+        return self._phi
 
     def macros(self, lo: int, hi: int, target: int) -> list:
         """Macro objects of rows lo..hi-1 (Python numbers: one tolist for the whole batch)."""
@@ -66,7 +77,7 @@ class _Columns:
             order, pts, v0, cand, cut, d_cue, d_obj = self._raw
             self._pts = pts[order]
             c = cand[order]
-            phi = _angle(v0[order])
+            phi = self.phi
             self._lists = [
                 a.tolist()
                 for a in (
@@ -120,6 +131,12 @@ class MacroSet(Sequence):
         return self._cols.difficulty[self._lo : self._hi]
 
     @property
+    def phis(self) -> np.ndarray:
+        """[len] the aims (deg), easiest first (a read-only view), without building the
+        objects."""
+        return self._cols.phi[self._lo : self._hi]
+
+    @property
     def kind_codes(self) -> np.ndarray:
         """[len] each macro's kind as an index into ``KERNEL_KINDS``, easiest first, without
         building the objects."""
@@ -159,6 +176,15 @@ def difficulties(macros) -> np.ndarray:
     if d is not None:
         return d
     return np.array([m.difficulty for m in macros], dtype=np.float64)
+
+
+def phis(macros) -> np.ndarray:
+    """[len(macros)] the aims (deg) of a sequence of Macro (a ``MacroSet``'s without building
+    its objects)."""
+    p = getattr(macros, "phis", None)
+    if p is not None:
+        return p
+    return np.array([m.phi for m in macros], dtype=np.float64)
 
 
 def kind_codes(macros) -> np.ndarray:
