@@ -155,13 +155,25 @@ LOSS_COLOURS = {"loss_total": "C0", "loss_q": "C1", "loss_pi": "C2"}
 SETTLED_BY = 0.75  # a trend has settled when 90% of its change was done in this share of a run
 
 
+def drift(level: np.ndarray) -> str:
+    """How an unsettled trend moves, in words: "still rising (falling) at the end" where its
+    last quarter goes the way the whole does, else "fell (rose), then rising (falling) at the
+    end" (a trend that turned: its overall direction alone would misstate its end)."""
+    n = len(level)
+    whole = "rising" if level[-1] > level[0] else "falling"
+    end = "rising" if level[-1] > level[min(int(SETTLED_BY * n), n - 1)] else "falling"
+    if end == whole:
+        return f"still {end} at the end"
+    return f"{'rose' if whole == 'rising' else 'fell'}, then {end} at the end"
+
+
 def plot_losses(rows: list, path: str):
     """Fig. 3: each loss per iteration (faint), its Kalman trend and, where the trend has
     settled, a dotted line at the step where 90% of its change was done (``convergence_step``).
     The line is drawn only where the loss changed beyond its noise (``changed``) and that step
     falls in the first ``SETTLED_BY`` of the run; otherwise the legend says which: "no change
-    beyond its noise", or "still rising (falling) at the end" for a trend that drifts to the
-    last step (its 90% mark would sit near the end of any steady drift). Returns {loss key:
+    beyond its noise", or how a trend that drifts to the last step moves (``drift``: its 90%
+    mark would sit near the end of any steady drift). Returns {loss key:
     {"final_trend", "changed", "settled", "converged_at_update"}}."""
     import matplotlib  # heavy: loaded only to draw
 
@@ -186,8 +198,7 @@ def plot_losses(rows: list, path: str):
                 if not moved:  # a legend entry only: no line to mislead
                     ax.plot([], [], " ", label=f"{name}: no change beyond its noise")
                 elif not settled:
-                    way = "rising" if lvl[-1] > lvl[0] else "falling"
-                    ax.plot([], [], " ", label=f"{name}: still {way} at the end")
+                    ax.plot([], [], " ", label=f"{name}: {drift(lvl)}")
                     conv = None
                 else:
                     ax.axvline(

@@ -165,6 +165,20 @@ def test_the_legend_names_the_drift(tmp_path, monkeypatch):
     assert not any("90%" in t for t in labels)
 
 
+def test_a_trend_that_turned_is_not_called_still_falling():
+    """A loss that fell and then rose over its last quarter: its legend says so, where the
+    overall direction alone said "still falling at the end" (a demo's losses.png)."""
+    from learn.plots import drift
+
+    x = np.linspace(0, 1, 400)
+    turned = 0.14 - 0.06 * x + 0.12 * np.clip(x - 0.6, 0, None)  # down, then up after 60%
+    assert turned[-1] < turned[0] and turned[-1] > turned[300]
+    assert drift(turned) == "fell, then rising at the end"
+    assert drift(-turned) == "rose, then falling at the end"
+    assert drift(np.linspace(1, 0, 50)) == "still falling at the end"
+    assert drift(np.linspace(0, 1, 50)) == "still rising at the end"
+
+
 def test_actions_png_is_drawn(tmp_path):
     rng = np.random.default_rng(0)
     shots = [
