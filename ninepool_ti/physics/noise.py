@@ -7,6 +7,7 @@ number of threads.
 
 from __future__ import annotations
 
+import functools
 import math
 from dataclasses import dataclass
 
@@ -31,20 +32,27 @@ SCALE_MAX = 1000.0
 
 def _splitmix64(x: np.ndarray) -> np.ndarray:
     # Steele, Lea & Flood, "Fast splittable pseudorandom number generators" (OOPSLA 2014).
-    x = (x + np.uint64(0x9E3779B97F4A7C15)) & _M64
-    z = x
-    z = ((z ^ (z >> np.uint64(30))) * np.uint64(0xBF58476D1CE4E5B9)) & _M64
-    z = ((z ^ (z >> np.uint64(27))) * np.uint64(0x94D049BB133111EB)) & _M64
+    # uint64 array arithmetic is already modulo 2**64.
+    z = x + np.uint64(0x9E3779B97F4A7C15)
+    z = (z ^ (z >> np.uint64(30))) * np.uint64(0xBF58476D1CE4E5B9)
+    z = (z ^ (z >> np.uint64(27))) * np.uint64(0x94D049BB133111EB)
     return z ^ (z >> np.uint64(31))
+
+
+@functools.lru_cache(maxsize=64)
+def _seed_key(seed: int) -> np.ndarray:
+    key = _splitmix64(np.full(1, seed, dtype=np.uint64) & _M64)
+    key.flags.writeable = False
+    return key
 
 
 def uniforms(seed: int, shot_index: np.ndarray, n_draws: int) -> np.ndarray:
     """[N, n_draws] uniforms in (0, 1) from (seed, shot index, draw number)."""
     idx = np.asarray(shot_index, dtype=np.uint64)[:, None]
     k = np.arange(n_draws, dtype=np.uint64)[None, :]
-    with np.errstate(over="ignore"):
-        key = _splitmix64(np.full(1, seed, dtype=np.uint64) & _M64)
-        h = _splitmix64(key ^ _splitmix64(idx * np.uint64(0x100000001B3) + k))
+    # Array arithmetic wraps modulo 2**64 without a warning (numpy warns only on scalars), so
+    # no errstate is needed; the seed's key is the same for every call with that seed.
+    h = _splitmix64(_seed_key(int(seed)) ^ _splitmix64(idx * np.uint64(0x100000001B3) + k))
     # 53 random bits -> (0, 1), never exactly 0.
     return ((h >> np.uint64(11)).astype(np.float64) + 0.5) / float(1 << 53)
 
