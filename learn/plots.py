@@ -158,8 +158,11 @@ SETTLED_BY = 0.75  # a trend has settled when 90% of its change was done in this
 def drift(level: np.ndarray) -> str:
     """How an unsettled trend moves, in words: "still rising (falling) at the end" where its
     last quarter goes the way the whole does, else "fell (rose), then rising (falling) at the
-    end" (a trend that turned: its overall direction alone would misstate its end)."""
+    end" (a trend that turned: its overall direction alone would misstate its end). ``level``:
+    at least two values (``plot_losses`` calls it on losses that ``changed``)."""
     n = len(level)
+    if n < 2:
+        raise ValueError(f"a trend needs at least two values, got {n}")
     whole = "rising" if level[-1] > level[0] else "falling"
     end = "rising" if level[-1] > level[min(int(SETTLED_BY * n), n - 1)] else "falling"
     if end == whole:

@@ -34,6 +34,7 @@ from __future__ import annotations
 
 import os
 import sys
+from collections.abc import Sequence
 
 import gymnasium as gym
 import numpy as np
@@ -150,8 +151,10 @@ class NineBallRunOutEnv(gym.Env):
         self._window = None
 
     @property
-    def macros(self) -> list:
-        """Omega(s) of the current state (action="macro"): the Macro behind each index."""
+    def macros(self) -> Sequence:
+        """Omega(s) of the current state (action="macro"): the Macro behind each index, easiest
+        first, as a read-only sequence (``omega.MacroSet``, or a list for safeties) whose
+        objects are built when read; ``list(env.macros)`` for a list."""
         return self.engine.macros[0]
 
     def _info(self) -> dict:
@@ -250,7 +253,8 @@ class NineBallRunOutVectorEnv(VectorEnv):
 
     @property
     def macros(self) -> list:
-        """Omega(s) per table (action="macro")."""
+        """Omega(s) per table (action="macro"): one read-only sequence of Macro per table (as
+        the single env's ``macros``)."""
         return self.engine.macros
 
     def _info(self) -> dict:

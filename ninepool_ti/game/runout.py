@@ -99,9 +99,14 @@ def break_setups(keys, table: Table):
     the others in the batch. (A numpy Generator per key cost ~18 us a break, a fifth of a
     vector step of 1,024 tables.)"""
     R = DEFAULT.ball.R
-    keys = np.asarray(keys, dtype=np.int64).reshape(-1)
+    keys = np.asarray(keys)
+    if keys.ndim > 1 or (
+        keys.size and (not np.issubdtype(keys.dtype, np.integer) or (keys < 0).any())
+    ):
+        raise InputError("episode keys must be a list of whole numbers >= 0")
+    keys = keys.reshape(-1).astype(np.uint64)
     n = len(keys)
-    u = uniforms(BREAK_SEED, keys.astype(np.uint64), _BREAK_DRAWS)  # [n, 12] in (0, 1)
+    u = uniforms(BREAK_SEED, keys, _BREAK_DRAWS)  # [n, 12] in (0, 1)
     k = len(OTHERS)
     order = np.asarray(OTHERS)[np.argsort(u[:, :k], axis=1, kind="stable")]  # a uniform shuffle
     spots = rack_spots(table, R)

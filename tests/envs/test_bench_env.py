@@ -14,9 +14,7 @@ from ninepool_ti.physics import shots  # noqa: E402
 
 
 @pytest.mark.parametrize("action", ["shot", "macro"])
-def test_the_kernel_time_is_charged_to_the_env_stepping_and_bounds_the_ratio(
-    monkeypatch, tmp_path, action
-):
+def test_the_kernel_time_is_charged_to_the_env_stepping(monkeypatch, tmp_path, action):
     monkeypatch.setattr(shots, "_launch", shots._launch)  # put back after the test
     monkeypatch.setattr(omega, "omega_kernel", omega.omega_kernel)
     monkeypatch.setattr(bench_env, "CLOCK", None)

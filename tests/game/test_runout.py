@@ -176,7 +176,23 @@ def test_environment_breaks_are_the_protocols_break_drawn_from_the_key():
     err = acts[:, 1] - np.degrees(np.arctan2(d[:, 1], d[:, 0]))
     assert abs(err.mean()) < 0.02 and abs(err.std() - 0.5) < 0.02
     assert (acts[:, 2:] == 0).all()
-    assert len({balls[i].tobytes() for i in range(500)}) == 500  # racks and spots differ
+    assert abs(cue[:, 1].mean() - (2 * R + table.head_string) / 2) < 0.005
+    # A uniform shuffle of seven balls: 20,000 draws meet about 4,947 of the 5,040 orders.
+    orders = {
+        tuple(np.argmin(np.linalg.norm(balls[i, 2:9, None] - spots, axis=-1), 1))
+        for i in range(len(keys))
+    }
+    assert 4_800 < len(orders) <= 5_040
+    # The breaks' draws and the shots' noise hash with different seeds.
+    from ninepool_ti.envs.core import NOISE_SEED
+    from ninepool_ti.errors import InputError
+    from ninepool_ti.game.runout import BREAK_SEED
+
+    assert BREAK_SEED != NOISE_SEED
+    for bad in ([1.5], [-1], [[1, 2]], ["a"]):
+        with pytest.raises(InputError, match="episode keys"):
+            break_setups(bad, table)
+    assert break_setups([], table)[0].shape == (0, 10, 2)
 
 
 def test_batched_break_outcomes_are_the_single_outcomes():
