@@ -32,7 +32,7 @@ from ninepool_ti.game import rules
 from ninepool_ti.game.racks import OTHER_SPOTS, OTHERS, rack_spots
 from ninepool_ti.game.state import apply_verdict, new_game, place_cue_ball, play_shot
 from ninepool_ti.physics import runtime
-from ninepool_ti.physics.noise import SEED_MAX, noise_or_none, uniforms
+from ninepool_ti.physics.noise import SEED_MAX, box_muller, noise_or_none, uniforms
 from ninepool_ti.physics.params import DEFAULT
 from ninepool_ti.physics.table import Table, make_table
 from search import run_batch, run_steps
@@ -115,8 +115,7 @@ def break_setups(keys, table: Table):
     balls[:, 0, 1] = 2 * R + u[:, k + 1] * (table.head_string - 2 * R)
     balls[:, 1], balls[:, 9] = spots[0], spots[4]
     balls[np.arange(n)[:, None], order] = spots[OTHER_SPOTS]
-    # Box-Muller on two of the uniforms: the aim's error, N(0, 0.5 deg).
-    dphi = 0.5 * np.sqrt(-2.0 * np.log(u[:, k + 2])) * np.cos(2.0 * np.pi * u[:, k + 3])
+    dphi = 0.5 * box_muller(u[:, k + 2 : k + 4])[:, 0]  # the aim's error, N(0, 0.5 deg)
     d = balls[:, 1] - balls[:, 0]
     actions = np.zeros((n, 5))
     actions[:, 0] = 6.5 + 1.5 * u[:, k + 4]

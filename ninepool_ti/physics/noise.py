@@ -23,7 +23,6 @@ from ninepool_ti.physics.action import (
 )
 from ninepool_ti.physics.params import DEFAULT
 
-_M64 = np.uint64(0xFFFFFFFFFFFFFFFF)
 SEED_MAX = 2**64 - 1  # seeds are unsigned 64-bit integers (the hash's key)
 # "fastfiz*S" scales every sigma by S in [0, SCALE_MAX]; at the maximum the aim's sigma is
 # 125 degrees, already as good as uniform, so a larger scale says nothing more.
@@ -41,7 +40,7 @@ def _splitmix64(x: np.ndarray) -> np.ndarray:
 
 @functools.lru_cache(maxsize=64)
 def _seed_key(seed: int) -> np.ndarray:
-    key = _splitmix64(np.full(1, seed, dtype=np.uint64) & _M64)
+    key = _splitmix64(np.full(1, seed, dtype=np.uint64))
     key.flags.writeable = False
     return key
 
@@ -57,14 +56,19 @@ def uniforms(seed: int, shot_index: np.ndarray, n_draws: int) -> np.ndarray:
     return ((h >> np.uint64(11)).astype(np.float64) + 0.5) / float(1 << 53)
 
 
+def box_muller(u: np.ndarray) -> np.ndarray:
+    """[N, 2m] standard normals from [N, 2m] uniforms in (0, 1): the first m columns give the
+    radii, the last m the angles (Box & Muller 1958); cosines first, then sines."""
+    m = u.shape[1] // 2
+    r = np.sqrt(-2.0 * np.log(u[:, :m]))
+    a = 2.0 * np.pi * u[:, m:]
+    return np.concatenate([r * np.cos(a), r * np.sin(a)], axis=1)
+
+
 def normals(seed: int, shot_index: np.ndarray, n: int) -> np.ndarray:
     """[N, n] standard normals (Box-Muller on the hashed uniforms)."""
     m = (n + 1) // 2
-    u = uniforms(seed, shot_index, 2 * m)
-    r = np.sqrt(-2.0 * np.log(u[:, :m]))
-    a = 2.0 * np.pi * u[:, m:]
-    z = np.concatenate([r * np.cos(a), r * np.sin(a)], axis=1)
-    return z[:, :n]
+    return box_muller(uniforms(seed, shot_index, 2 * m))[:, :n]
 
 
 @dataclass(frozen=True)
