@@ -268,7 +268,7 @@ class NineBallRunOutVectorEnv(VectorEnv):
         n = self.num_envs
         if seed is None:
             seeds = [None] * n
-        elif isinstance(seed, (int, np.integer)) and not isinstance(seed, bool):
+        elif is_whole(seed):
             seeds = [int(seed) + i for i in range(n)]
         else:
             seeds = list(seed)
